@@ -1,0 +1,286 @@
+//! Keypoint files: `vgrasp pose` output, MediaPipe-style frame objects, or a plain
+//! `{"frames": [N x 21 x 3]}` array, and their conversion to a [`Motion`].
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::FilterError;
+use crate::angles::{Handedness, V3, angles_from_keypoints};
+use crate::error::json_error;
+use crate::motion::{Motion, NUM_JOINTS};
+
+/// Number of hand landmarks per frame.
+pub const NUM_KEYPOINTS: usize = 21;
+
+/// Hand keypoints over time; `None` marks a frame where the hand was not detected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Keypoints {
+    /// Frames per second (Hz).
+    pub fps: f64,
+    /// Per frame, the 21 landmarks in metres, or `None` when not detected.
+    pub frames: Vec<Option<[V3; NUM_KEYPOINTS]>>,
+}
+
+#[derive(Deserialize)]
+struct PlainFile {
+    frames: Vec<Vec<V3>>,
+    #[serde(default)]
+    fps: Option<f64>,
+}
+
+#[derive(Deserialize)]
+struct ObjectFile {
+    #[serde(default)]
+    fps: Option<f64>,
+    #[serde(default)]
+    meta: Option<Meta>,
+    frames: Vec<ObjectFrame>,
+}
+
+#[derive(Deserialize)]
+struct Meta {
+    #[serde(default)]
+    fps: Option<f64>,
+}
+
+#[derive(Deserialize)]
+struct ObjectFrame {
+    #[serde(default)]
+    detected: Option<bool>,
+    #[serde(default)]
+    world: Option<Vec<V3>>,
+}
+
+/// Finds the first character of the first element of the top-level `"frames"` array, to tell
+/// the plain layout (`[`) from frame objects (`{`) before parsing the whole file once.
+fn frames_layout(text: &str) -> Option<char> {
+    let i = text.find("\"frames\"")?;
+    let rest = text[i + 8..]
+        .trim_start()
+        .strip_prefix(':')?
+        .trim_start()
+        .strip_prefix('[')?;
+    rest.trim_start().chars().next()
+}
+
+fn check_frame(path: &Path, t: usize, pts: &[V3]) -> Result<[V3; NUM_KEYPOINTS], FilterError> {
+    if pts.len() != NUM_KEYPOINTS {
+        return Err(FilterError::parse(
+            path,
+            format!("frame {t}"),
+            format!("expected {NUM_KEYPOINTS} keypoints, found {}", pts.len()),
+        ));
+    }
+    for (k, p) in pts.iter().enumerate() {
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::parse(
+                path,
+                format!("frame {t}, keypoint {k}"),
+                "value is not finite",
+            ));
+        }
+    }
+    Ok(std::array::from_fn(|k| pts[k]))
+}
+
+impl Keypoints {
+    /// Parses a keypoints JSON file's text; `path` is used in error messages. `default_fps` is
+    /// used when the file has no `fps` (the plain layout).
+    pub fn parse(text: &str, path: &Path, default_fps: f64) -> Result<Self, FilterError> {
+        if text.trim().is_empty() {
+            return Err(FilterError::parse(path, "line 1", "the file is empty"));
+        }
+        let (fps, frames) = match frames_layout(text) {
+            Some('{') => {
+                let f: ObjectFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
+                let fps = f.fps.or(f.meta.and_then(|m| m.fps)).unwrap_or(default_fps);
+                let frames = f
+                    .frames
+                    .into_iter()
+                    .enumerate()
+                    .map(|(t, fr)| match (fr.detected, fr.world) {
+                        (Some(false), _) | (None, None) => Ok(None),
+                        (Some(true), None) => Err(FilterError::parse(
+                            path,
+                            format!("frame {t}"),
+                            "marked detected but has no \"world\" keypoints",
+                        )),
+                        (_, Some(w)) => check_frame(path, t, &w).map(Some),
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                (fps, frames)
+            }
+            _ => {
+                let f: PlainFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
+                let frames = f
+                    .frames
+                    .iter()
+                    .enumerate()
+                    .map(|(t, pts)| check_frame(path, t, pts).map(Some))
+                    .collect::<Result<Vec<_>, _>>()?;
+                (f.fps.unwrap_or(default_fps), frames)
+            }
+        };
+        if frames.is_empty() {
+            return Err(FilterError::parse(path, "field \"frames\"", "no frames"));
+        }
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(FilterError::parse(
+                path,
+                "field \"fps\"",
+                format!("must be positive, got {fps}"),
+            ));
+        }
+        Ok(Keypoints { fps, frames })
+    }
+
+    /// Reads and parses a keypoints JSON file.
+    pub fn read(path: &Path, default_fps: f64) -> Result<Self, FilterError> {
+        Self::parse(&FilterError::read_to_string(path)?, path, default_fps)
+    }
+
+    /// Number of frames with a detection.
+    pub fn detected(&self) -> usize {
+        self.frames.iter().filter(|f| f.is_some()).count()
+    }
+}
+
+/// A motion converted from keypoints, with the frames that had to be filled in.
+#[derive(Debug, Clone)]
+pub struct Converted {
+    /// The joint angles, degrees.
+    pub motion: Motion,
+    /// Indices of frames without a usable detection, filled by linear interpolation of the
+    /// angles (or held from the nearest detection at the ends).
+    pub filled: Vec<usize>,
+}
+
+/// Converts keypoints to joint angles (see [`crate::angles`] for the conventions). Frames without a
+/// detection (or with a degenerate hand) are filled by linear interpolation; it is an error when
+/// no frame has a usable detection.
+pub fn keypoints_to_motion(
+    kp: &Keypoints,
+    hand: Handedness,
+    path: &Path,
+) -> Result<Converted, FilterError> {
+    let raw: Vec<Option<[f64; NUM_JOINTS]>> = kp
+        .frames
+        .iter()
+        .map(|f| f.as_ref().and_then(|p| angles_from_keypoints(p, hand).ok()))
+        .collect();
+    let known: Vec<usize> = (0..raw.len()).filter(|&t| raw[t].is_some()).collect();
+    if known.is_empty() {
+        return Err(FilterError::parse(
+            path,
+            "field \"frames\"",
+            "no frame has a detected hand",
+        ));
+    }
+    let filled: Vec<usize> = (0..raw.len()).filter(|&t| raw[t].is_none()).collect();
+    let mut frames = Vec::with_capacity(raw.len());
+    let mut next = 0; // index into `known` of the first known frame >= t
+    for t in 0..raw.len() {
+        while next < known.len() && known[next] < t {
+            next += 1;
+        }
+        let f = match raw[t] {
+            Some(a) => a,
+            None => {
+                let after = known.get(next).copied();
+                let before = next.checked_sub(1).map(|i| known[i]);
+                match (before, after) {
+                    (Some(b), Some(a)) => {
+                        let s = (t - b) as f64 / (a - b) as f64;
+                        let (rb, ra) = (raw[b].unwrap_or_default(), raw[a].unwrap_or_default());
+                        std::array::from_fn(|j| rb[j] + s * (ra[j] - rb[j]))
+                    }
+                    (Some(b), None) => raw[b].unwrap_or_default(),
+                    (None, Some(a)) => raw[a].unwrap_or_default(),
+                    (None, None) => unreachable!("at least one frame is known"),
+                }
+            }
+        };
+        frames.push(f);
+    }
+    Ok(Converted {
+        motion: Motion::new(kp.fps, frames)?,
+        filled,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p() -> &'static Path {
+        Path::new("kp.json")
+    }
+
+    fn hand_json() -> String {
+        let mut pts = vec![[0.0, 0.0, 0.0]; 21];
+        for (k, pt) in pts.iter_mut().enumerate() {
+            *pt = [0.001 * k as f64, 0.01 * (k % 4 + 1) as f64, 0.0];
+        }
+        pts[5] = [0.025, 0.09, 0.0];
+        pts[17] = [-0.038, 0.08, 0.0];
+        serde_json::to_string(&pts).unwrap()
+    }
+
+    #[test]
+    fn reads_both_layouts() {
+        let h = hand_json();
+        let plain = format!("{{\"frames\": [{h}, {h}]}}");
+        let kp = Keypoints::parse(&plain, p(), 30.0).unwrap();
+        assert_eq!((kp.frames.len(), kp.detected(), kp.fps), (2, 2, 30.0));
+        let objs = format!(
+            "{{\"fps\": 25, \"frames\": [{{\"frame\":0, \"world\": {h}}}, {{\"frame\":1, \"detected\": false}}]}}"
+        );
+        let kp = Keypoints::parse(&objs, p(), 30.0).unwrap();
+        assert_eq!((kp.frames.len(), kp.detected(), kp.fps), (2, 1, 25.0));
+    }
+
+    #[test]
+    fn bad_files_name_the_place() {
+        let e = Keypoints::parse("", p(), 30.0).unwrap_err().to_string();
+        assert!(e.contains("kp.json") && e.contains("empty"), "{e}");
+        let e = Keypoints::parse("garbage", p(), 30.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 1"), "{e}");
+        let e = Keypoints::parse("{\"frames\": []}", p(), 30.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no frames"), "{e}");
+        let e = Keypoints::parse("{\"frames\": [[[0,0,0]]]}", p(), 30.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("frame 0") && e.contains("expected 21 keypoints, found 1"),
+            "{e}"
+        );
+        let e = Keypoints::parse("{\"frames\": [[[0,0,NaN]]]}", p(), 30.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 1 column"), "{e}");
+        let e = Keypoints::parse("{\"frames\": [[[0,0]]]}", p(), 30.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 1 column"), "{e}");
+    }
+
+    #[test]
+    fn gaps_are_interpolated_and_reported() {
+        let h = hand_json();
+        let text = format!(
+            "{{\"frames\": [{{\"world\": {h}}}, {{\"detected\": false}}, {{\"world\": {h}}}, {{\"detected\": false}}]}}"
+        );
+        let kp = Keypoints::parse(&text, p(), 30.0).unwrap();
+        let c = keypoints_to_motion(&kp, Handedness::Right, p()).unwrap();
+        assert_eq!(c.filled, vec![1, 3]);
+        assert_eq!(c.motion.frames[1], c.motion.frames[0]);
+        assert_eq!(c.motion.frames[3], c.motion.frames[2]);
+        let none = Keypoints::parse("{\"frames\": [{\"detected\": false}]}", p(), 30.0).unwrap();
+        assert!(keypoints_to_motion(&none, Handedness::Right, p()).is_err());
+    }
+}

@@ -1,0 +1,187 @@
+//! The reference-motion file, `reference.json` (schema version 1).
+//!
+//! ```json
+//! {
+//!   "format": "vgrasp.reference",
+//!   "version": 1,
+//!   "fps": 30.0,
+//!   "units": "degrees",
+//!   "stage": "final",
+//!   "joints": ["thumb_prox_x", "thumb_prox_z", "...", "pinky_dist_x"],
+//!   "frames": [[20 numbers], ...],
+//!   "provenance": { "input": {"path": "...", "sha256": "..."}, "config": {...}, "versions": {...} }
+//! }
+//! ```
+//!
+//! * `frames`: N rows of the 20 angles in `joints` order, degrees.
+//! * `stage`: which reconstruction stage wrote it: `raw`, `filtered`, `optimized` or `final`.
+//! * `provenance`: free-form JSON describing how the file was made; readers ignore it.
+//!
+//! A change that breaks readers bumps `version`; readers reject versions they do not know.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::FilterError;
+use crate::error::json_error;
+use crate::motion::{JOINT_NAMES, Motion, NUM_JOINTS};
+
+/// The `format` string of a reference file.
+pub const FORMAT: &str = "vgrasp.reference";
+/// The schema version this crate writes and reads.
+pub const VERSION: u32 = 1;
+
+/// A reference motion as stored on disk.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReferenceFile {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Schema version, [`VERSION`].
+    pub version: u32,
+    /// Frames per second.
+    pub fps: f64,
+    /// Always `"degrees"`.
+    pub units: String,
+    /// The stage that produced the frames.
+    #[serde(default)]
+    pub stage: Option<String>,
+    /// The 20 joint names, [`JOINT_NAMES`].
+    pub joints: Vec<String>,
+    /// The angles, degrees.
+    pub frames: Vec<Vec<f64>>,
+    /// How the file was made.
+    #[serde(default)]
+    pub provenance: serde_json::Value,
+}
+
+impl ReferenceFile {
+    /// A reference file for `motion`.
+    pub fn new(motion: &Motion, stage: &str, provenance: serde_json::Value) -> Self {
+        ReferenceFile {
+            format: FORMAT.into(),
+            version: VERSION,
+            fps: motion.fps,
+            units: "degrees".into(),
+            stage: Some(stage.into()),
+            joints: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
+            frames: motion.frames.iter().map(|f| f.to_vec()).collect(),
+            provenance,
+        }
+    }
+
+    /// Parses and validates a reference file's text.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, FilterError> {
+        if text.trim().is_empty() {
+            return Err(FilterError::parse(path, "line 1", "the file is empty"));
+        }
+        let r: ReferenceFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
+        if r.format != FORMAT {
+            return Err(FilterError::parse(
+                path,
+                "field \"format\"",
+                format!("expected {FORMAT:?}, found {:?}", r.format),
+            ));
+        }
+        if r.version != VERSION {
+            return Err(FilterError::parse(
+                path,
+                "field \"version\"",
+                format!(
+                    "version {} is not supported (this build reads {VERSION})",
+                    r.version
+                ),
+            ));
+        }
+        if r.units != "degrees" {
+            return Err(FilterError::parse(
+                path,
+                "field \"units\"",
+                format!("expected \"degrees\", found {:?}", r.units),
+            ));
+        }
+        if r.joints != JOINT_NAMES {
+            return Err(FilterError::parse(
+                path,
+                "field \"joints\"",
+                format!("expected the 20 joints {JOINT_NAMES:?}"),
+            ));
+        }
+        for (t, f) in r.frames.iter().enumerate() {
+            if f.len() != NUM_JOINTS {
+                return Err(FilterError::parse(
+                    path,
+                    format!("frame {t}"),
+                    format!("expected {NUM_JOINTS} values, found {}", f.len()),
+                ));
+            }
+        }
+        r.motion(path)?;
+        Ok(r)
+    }
+
+    /// Reads and validates a reference file.
+    pub fn read(path: &Path) -> Result<Self, FilterError> {
+        Self::parse(&FilterError::read_to_string(path)?, path)
+    }
+
+    /// The motion in this file.
+    pub fn motion(&self, path: &Path) -> Result<Motion, FilterError> {
+        let frames = self
+            .frames
+            .iter()
+            .map(|f| std::array::from_fn(|j| f[j]))
+            .collect();
+        Motion::new(self.fps, frames)
+            .map_err(|e| FilterError::parse(path, "field \"frames\"", e.to_string()))
+    }
+
+    /// Serialises to pretty JSON with one frame per line.
+    pub fn to_json(&self) -> String {
+        let mut head = self.clone();
+        head.frames = Vec::new();
+        let mut v = serde_json::to_value(&head).expect("serialisable");
+        v.as_object_mut().expect("object").remove("frames");
+        let mut s = serde_json::to_string_pretty(&v).expect("serialisable");
+        s.pop(); // the closing brace
+        s.push_str(",\n  \"frames\": [\n");
+        for (t, f) in self.frames.iter().enumerate() {
+            let row: Vec<String> = f.iter().map(|v| format!("{v:.4}")).collect();
+            s.push_str("    [");
+            s.push_str(&row.join(", "));
+            s.push_str(if t + 1 < self.frames.len() {
+                "],\n"
+            } else {
+                "]\n"
+            });
+        }
+        s.push_str("  ]\n}\n");
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roundtrip_and_validation() {
+        let m = Motion::new(30.0, vec![std::array::from_fn(|j| j as f64 - 3.25); 4]).unwrap();
+        let r = ReferenceFile::new(&m, "final", serde_json::json!({"input": "x"}));
+        let text = r.to_json();
+        let back = ReferenceFile::parse(&text, Path::new("r.json")).unwrap();
+        assert_eq!(back.motion(Path::new("r.json")).unwrap(), m);
+        let bad = text.replace("vgrasp.reference", "something.else");
+        let e = ReferenceFile::parse(&bad, Path::new("r.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("r.json") && e.contains("format"), "{e}");
+        let bad = text.replace("\"version\": 1", "\"version\": 9");
+        assert!(
+            ReferenceFile::parse(&bad, Path::new("r.json"))
+                .unwrap_err()
+                .to_string()
+                .contains("version 9")
+        );
+    }
+}

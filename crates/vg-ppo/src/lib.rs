@@ -1,0 +1,1 @@
+//! PPO: the learner and the VecEnv trait it trains against.

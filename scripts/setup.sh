@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# One-time, idempotent set-up of a fresh machine for vgrasp.
+#
+# Installs:
+#   - Debian packages: mesa-vulkan-drivers + libvulkan1 (llvmpipe Vulkan for the wgpu renderer on
+#     CPU-only machines); skipped when already present.
+#   - A Python environment in `.venv/` with torch==2.13.0 (the libtorch that tch 0.26 links
+#     against) and mediapipe==0.10.21 (the `vgrasp pose` sidecar; its hand models ship in the wheel).
+#
+# A stamp file records what was installed, so a second run takes well under a second.
+# Usage: scripts/setup.sh            (from anywhere inside the repository)
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+TORCH_VERSION="2.13.0"
+MEDIAPIPE_VERSION="0.10.21"
+VENV="$root/.venv"
+STAMP="$VENV/.vgrasp-setup-v1"
+WANT="torch==$TORCH_VERSION mediapipe==$MEDIAPIPE_VERSION"
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+# --- Debian packages -------------------------------------------------------------------------
+need_apt=()
+for pkg in mesa-vulkan-drivers libvulkan1; do
+    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
+        need_apt+=("$pkg")
+    fi
+done
+if [ "${#need_apt[@]}" -gt 0 ]; then
+    log "installing Debian packages: ${need_apt[*]}"
+    SUDO=""
+    if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need_apt[@]}" >/dev/null
+fi
+
+# --- Python environment ----------------------------------------------------------------------
+if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$WANT" ] && [ -x "$VENV/bin/python" ]; then
+    log "python environment up to date ($WANT)"
+else
+    if [ ! -x "$VENV/bin/python" ]; then
+        log "creating $VENV"
+        python3 -m venv "$VENV"
+    fi
+    log "installing $WANT into $VENV (first time: a few minutes, about 5 GB)"
+    "$VENV/bin/pip" install --quiet --disable-pip-version-check "torch==$TORCH_VERSION" "mediapipe==$MEDIAPIPE_VERSION"
+    echo "$WANT" >"$STAMP"
+fi
+
+# tch's build script (torch-sys) finds libtorch through this interpreter.
+"$VENV/bin/python" -c "import torch, mediapipe; print(f'[setup] torch {torch.__version__}, mediapipe {mediapipe.__version__}')" >&2
