@@ -11,6 +11,8 @@
 //! * **Finger base frame** (one per finger, at its knuckle: landmark 1 for the thumb, 5, 9, 13, 17
 //!   for the others): `Y` is the metacarpal direction `knuckle - wrist` with its `Z` component
 //!   removed, `X = Y × Z`. At zero angles a finger is straight along its `Y`.
+//!   The thumb's base frame is then turned about `Y` by [`THUMB_PRONATION_DEG`] toward the
+//!   little finger, since the thumb's joints flex across the palm ([`PRONATION_DEG`]).
 //! * **Knuckle (proximal)**: the rotation of the proximal bone is `R = Rx(prox_x) · Rz(prox_z)`:
 //!   flexion about the base frame's fixed `X`, then abduction about the flexed bone's own `Z`.
 //!   With `d` the unit bone direction in the base frame, `prox_z = asin(-d·X)` and
@@ -87,6 +89,15 @@ impl Frame {
             z: add(scale(self.z, c), scale(self.y, -s)),
         }
     }
+    /// This frame rotated about its own Y axis by `a` radians.
+    fn rot_y(&self, a: f64) -> Frame {
+        let (s, c) = a.sin_cos();
+        Frame {
+            x: add(scale(self.x, c), scale(self.z, -s)),
+            y: self.y,
+            z: add(scale(self.z, c), scale(self.x, s)),
+        }
+    }
     /// This frame rotated about its own Z axis by `a` radians.
     fn rot_z(&self, a: f64) -> Frame {
         let (s, c) = a.sin_cos();
@@ -100,6 +111,95 @@ impl Frame {
 
 fn add(a: V3, b: V3) -> V3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Bone geometry of a hand skeleton in its palm frame (X radial, Y distal, Z palmar; a right
+/// hand), in **centimetres**. Used to export BVH and to synthesise keypoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandSkeleton {
+    /// Knuckle positions relative to the wrist, cm (the thumb's is its CMC joint).
+    pub knuckles: [[f64; 3]; 5],
+    /// Per finger, proximal, middle and distal bone lengths, cm.
+    pub lengths: [[f64; 3]; 5],
+}
+
+impl Default for HandSkeleton {
+    /// An adult right hand: palm about 9 cm long and 8 cm wide.
+    fn default() -> Self {
+        HandSkeleton {
+            knuckles: [
+                [2.2, 2.0, 0.5],
+                [2.4, 9.0, 0.0],
+                [0.4, 9.3, 0.0],
+                [-1.5, 8.9, 0.0],
+                [-3.3, 8.0, 0.0],
+            ],
+            lengths: [
+                [4.0, 3.2, 2.6],
+                [4.0, 2.5, 1.8],
+                [4.5, 2.8, 1.9],
+                [4.2, 2.7, 1.9],
+                [3.3, 2.0, 1.7],
+            ],
+        }
+    }
+}
+
+impl HandSkeleton {
+    /// Rest rotation of finger `f`'s base frame about the palmar normal, radians: the angle that
+    /// turns the palm's Y onto the knuckle's direction from the wrist (the base frame's Y).
+    pub fn base_yaw(&self, f: usize) -> f64 {
+        let k = self.knuckles[f];
+        (-k[0]).atan2(k[1])
+    }
+
+    /// The 21 keypoints (MediaPipe order, **metres**, palm frame) of the hand posed at `angles`
+    /// (degrees): the inverse of [`angles_from_keypoints`].
+    pub fn keypoints(&self, angles: &[f64; NUM_JOINTS]) -> [V3; 21] {
+        let mut kp = [[0.0; 3]; 21];
+        let z = [0.0, 0.0, 1.0];
+        for f in 0..5 {
+            let k = KNUCKLE_LANDMARKS[f];
+            kp[k] = scale(self.knuckles[f], 0.01);
+            let y = normalize([self.knuckles[f][0], self.knuckles[f][1], 0.0])
+                .unwrap_or([0.0, 1.0, 0.0]);
+            let base = base_frame(f, y, z, Handedness::Right);
+            let a = &angles[4 * f..4 * f + 4];
+            let prox = base.rot_x(a[0].to_radians()).rot_z(a[1].to_radians());
+            let mid = prox.rot_x(a[2].to_radians());
+            let dist = mid.rot_x(a[3].to_radians());
+            let l = scale(self.lengths[f], 0.01);
+            kp[k + 1] = add(kp[k], scale(prox.y, l[0]));
+            kp[k + 2] = add(kp[k + 1], scale(mid.y, l[1]));
+            kp[k + 3] = add(kp[k + 2], scale(dist.y, l[2]));
+        }
+        kp
+    }
+}
+
+/// Turn of each finger's base frame about its rest direction `Y`, degrees, positive from the
+/// palmar normal toward the little-finger side. The thumb is pronated relative to the fingers:
+/// its joints flex across the palm rather than toward the palmar normal.
+pub const PRONATION_DEG: [f64; 5] = [THUMB_PRONATION_DEG, 0.0, 0.0, 0.0, 0.0];
+
+/// The thumb's entry of [`PRONATION_DEG`]. Chosen on the shared video clip: at 80° the thumb's
+/// middle and distal flexion rest near 0° and read 0..50° in the pinches; at 0° (no turn) the
+/// distal joint rested at -20° and wrapped through ±180° when the thumb bent sideways.
+pub const THUMB_PRONATION_DEG: f64 = 80.0;
+
+fn base_frame(f: usize, y: V3, z: V3, hand: Handedness) -> Frame {
+    let frame = Frame {
+        x: cross(y, z),
+        y,
+        z,
+    };
+    let p = PRONATION_DEG[f];
+    // X points radially for a right hand and toward the little finger for a left one
+    let sign = match hand {
+        Handedness::Right => -1.0,
+        Handedness::Left => 1.0,
+    };
+    frame.rot_y(sign * p.to_radians())
 }
 
 /// Why a keypoint frame cannot be converted.
@@ -132,11 +232,7 @@ pub fn angles_from_keypoints(
                 "finger {f}: the metacarpal is along the palmar normal"
             ))
         })?;
-        let base = Frame {
-            x: cross(y, z),
-            y,
-            z,
-        };
+        let base = base_frame(f, y, z, hand);
         let bone = |i: usize| {
             normalize(sub(kp[i + 1], kp[i]))
                 .ok_or_else(|| DegenerateHand(format!("landmarks {i} and {} coincide", i + 1)))
@@ -168,43 +264,8 @@ pub fn angles_from_keypoints(
 mod tests {
     use super::*;
 
-    /// Forward kinematics in the conventions above: a synthetic right hand in a palm frame with
-    /// X = radial, Y = distal, Z = palmar, from the 20 angles in degrees.
-    pub(crate) fn synthetic_hand(angles: &[f64; 20]) -> [V3; 21] {
-        let mut kp = [[0.0; 3]; 21];
-        let knuckles = [
-            [0.03, 0.02, 0.0],
-            [0.025, 0.09, 0.0],
-            [0.0, 0.095, 0.0],
-            [-0.02, 0.09, 0.0],
-            [-0.038, 0.08, 0.0],
-        ];
-        let lengths = [
-            [0.04, 0.032, 0.026],
-            [0.04, 0.025, 0.018],
-            [0.045, 0.028, 0.019],
-            [0.042, 0.027, 0.019],
-            [0.033, 0.02, 0.017],
-        ];
-        let z = [0.0, 0.0, 1.0];
-        for f in 0..5 {
-            let k = KNUCKLE_LANDMARKS[f];
-            kp[k] = knuckles[f];
-            let y = normalize(sub(knuckles[f], [0.0; 3])).unwrap();
-            let base = Frame {
-                x: cross(y, z),
-                y,
-                z,
-            };
-            let a = &angles[4 * f..4 * f + 4];
-            let prox = base.rot_x(a[0].to_radians()).rot_z(a[1].to_radians());
-            let mid = prox.rot_x(a[2].to_radians());
-            let dist = mid.rot_x(a[3].to_radians());
-            kp[k + 1] = add(kp[k], scale(prox.y, lengths[f][0]));
-            kp[k + 2] = add(kp[k + 1], scale(mid.y, lengths[f][1]));
-            kp[k + 3] = add(kp[k + 2], scale(dist.y, lengths[f][2]));
-        }
-        kp
+    fn synthetic_hand(angles: &[f64; 20]) -> [V3; 21] {
+        HandSkeleton::default().keypoints(angles)
     }
 
     #[test]

@@ -39,6 +39,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::FilterError;
+use crate::angles::HandSkeleton;
 use crate::motion::{FINGER_NAMES, Motion, NUM_JOINTS};
 
 /// A BVH channel.
@@ -617,47 +618,11 @@ pub fn bvh_to_motion(bvh: &Bvh, mapping: &BvhMapping, path: &Path) -> Result<Mot
     Motion::new(1.0 / bvh.frame_time, frames)
 }
 
-/// Bone geometry of the exported skeleton, centimetres, in the palm frame
-/// (X radial, Y distal, Z palmar; a right hand).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BvhSkeleton {
-    /// Knuckle positions relative to the wrist, cm.
-    pub knuckles: [[f64; 3]; 5],
-    /// Per finger, proximal, middle and distal bone lengths, cm.
-    pub lengths: [[f64; 3]; 5],
-    /// Rest rotation of each finger's base about the palmar normal Z, degrees (the thumb points
-    /// away from the fingers).
-    pub base_yaw_deg: [f64; 5],
-}
-
-impl Default for BvhSkeleton {
-    /// An adult right hand: palm about 9 cm long.
-    fn default() -> Self {
-        BvhSkeleton {
-            knuckles: [
-                [2.2, 2.0, 0.5],
-                [2.4, 9.0, 0.0],
-                [0.4, 9.3, 0.0],
-                [-1.5, 8.9, 0.0],
-                [-3.3, 8.0, 0.0],
-            ],
-            lengths: [
-                [4.0, 3.2, 2.6],
-                [4.0, 2.5, 1.8],
-                [4.5, 2.8, 1.9],
-                [4.2, 2.7, 1.9],
-                [3.3, 2.0, 1.7],
-            ],
-            base_yaw_deg: [-45.0, -5.0, 0.0, 5.0, 10.0],
-        }
-    }
-}
-
 /// Writes `motion` as a BVH of the vgrasp hand skeleton: a root `hand` (6 channels, at rest), and
-/// per finger a fixed-rotation `<finger>_base`, then `<finger>_prox`, `<finger>_mid`,
+/// per finger a `<finger>_base` turned about Z to the finger's rest direction ([`HandSkeleton::base_yaw`]), then `<finger>_prox`, `<finger>_mid`,
 /// `<finger>_dist` with channels `Xrotation Zrotation Yrotation` (flexion, abduction, 0), which
 /// the `vgrasp` mapping reads back exactly. Units: centimetres and degrees.
-pub fn write_bvh(motion: &Motion, skel: &BvhSkeleton) -> String {
+pub fn write_bvh(motion: &Motion, skel: &HandSkeleton) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -701,7 +666,7 @@ pub fn write_bvh(motion: &Motion, skel: &BvhSkeleton) -> String {
     for fr in &motion.frames {
         s.push_str("0 0 0 0 0 0");
         for f in 0..5 {
-            let _ = write!(s, " {} 0 0", skel.base_yaw_deg[f]);
+            let _ = write!(s, " {:.6} 0 0", skel.base_yaw(f).to_degrees());
             let a = &fr[4 * f..4 * f + 4];
             let _ = write!(
                 s,
@@ -740,7 +705,7 @@ mod tests {
     #[test]
     fn export_then_import_is_exact() {
         let m = sample_motion();
-        let text = write_bvh(&m, &BvhSkeleton::default());
+        let text = write_bvh(&m, &HandSkeleton::default());
         let bvh = Bvh::parse(&text, p()).unwrap();
         let map = BvhMapping::detect(&bvh, p()).unwrap();
         assert_eq!(map.name, "vgrasp");

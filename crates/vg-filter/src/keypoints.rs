@@ -140,6 +140,40 @@ impl Keypoints {
         Self::parse(&FilterError::read_to_string(path)?, path, default_fps)
     }
 
+    /// Serialises in the `vgrasp.keypoints` layout that `vgrasp pose` writes (frames without a
+    /// detection have `"detected": false`); `meta` is stored as given.
+    pub fn to_json(&self, meta: serde_json::Value) -> String {
+        let mut s = format!(
+            "{{\"format\": \"vgrasp.keypoints\", \"version\": 1, \"fps\": {}, \"meta\": {},\n\"frames\": [\n",
+            self.fps, meta
+        );
+        for (t, f) in self.frames.iter().enumerate() {
+            let time = t as f64 / self.fps;
+            match f {
+                Some(p) => {
+                    let pts: Vec<String> = p
+                        .iter()
+                        .map(|v| format!("[{:.6}, {:.6}, {:.6}]", v[0], v[1], v[2]))
+                        .collect();
+                    s.push_str(&format!(
+                        "{{\"frame\": {t}, \"t\": {time:.6}, \"detected\": true, \"world\": [{}]}}",
+                        pts.join(", ")
+                    ));
+                }
+                None => s.push_str(&format!(
+                    "{{\"frame\": {t}, \"t\": {time:.6}, \"detected\": false}}"
+                )),
+            }
+            s.push_str(if t + 1 < self.frames.len() {
+                ",\n"
+            } else {
+                "\n"
+            });
+        }
+        s.push_str("]}\n");
+        s
+    }
+
     /// Number of frames with a detection.
     pub fn detected(&self) -> usize {
         self.frames.iter().filter(|f| f.is_some()).count()
@@ -267,6 +301,26 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 1 column"), "{e}");
+    }
+
+    #[test]
+    fn written_keypoints_read_back() {
+        let h: Vec<V3> = serde_json::from_str(&hand_json()).unwrap();
+        let pts: [V3; 21] = std::array::from_fn(|k| h[k]);
+        let kp = Keypoints {
+            fps: 25.0,
+            frames: vec![Some(pts), None],
+        };
+        let back = Keypoints::parse(
+            &kp.to_json(serde_json::json!({"source": "test"})),
+            p(),
+            30.0,
+        )
+        .unwrap();
+        assert_eq!(back.fps, 25.0);
+        assert_eq!(back.frames[1], None);
+        let (a, b) = (back.frames[0].unwrap(), pts);
+        assert!((0..21).all(|k| (0..3).all(|i| (a[k][i] - b[k][i]).abs() < 1e-6)));
     }
 
     #[test]

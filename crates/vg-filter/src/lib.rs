@@ -26,6 +26,7 @@ pub mod keypoints;
 pub mod limits;
 pub mod motion;
 pub mod reference;
+pub mod synth;
 
 pub use error::FilterError;
 pub use motion::{FINGER_NAMES, FINGERS, Finger, JOINT_NAMES, JointKind, Motion, NUM_JOINTS};

@@ -1,0 +1,117 @@
+//! `vgrasp`: video of a human grasp → reference motion → physics hand.
+
+mod fsutil;
+mod plot;
+mod pose;
+mod reconstruct;
+mod synth;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Turns a video of a human hand grasping something into a reference motion for a physics hand.
+#[derive(Parser)]
+#[command(name = "vgrasp", version, about, propagate_version = true)]
+struct Cli {
+    /// More log output (-v info, -vv debug).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// No progress bars.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Video → per-frame 3D hand keypoints (MediaPipe Hands, offline).
+    Pose(PoseArgs),
+    /// Write a synthetic keyframed grasp with estimator-like noise (the bundled defaults).
+    Synth(synth::SynthArgs),
+    /// Video, keypoints, BVH or CSV → the reference motion (angles, filter, CMA-ES, limits).
+    Reconstruct(Box<reconstruct::ReconstructArgs>),
+}
+
+/// Arguments of `vgrasp pose`.
+#[derive(clap::Args)]
+struct PoseArgs {
+    /// The video (any format OpenCV reads: mp4, mov, avi, ...).
+    video: std::path::PathBuf,
+    /// Output keypoints JSON.
+    #[arg(short, long, default_value = "keypoints.json")]
+    output: std::path::PathBuf,
+    /// Which hand to track.
+    #[arg(long, value_enum, default_value_t = pose::Hand::Right)]
+    hand: pose::Hand,
+    /// The video is mirrored (a selfie view): handedness labels are taken literally and the
+    /// keypoints' x is negated to restore the real hand's geometry.
+    #[arg(long)]
+    mirrored: bool,
+    /// MediaPipe's minimum detection confidence.
+    #[arg(long, default_value_t = 0.5)]
+    min_detection_confidence: f64,
+    /// MediaPipe's minimum tracking confidence.
+    #[arg(long, default_value_t = 0.5)]
+    min_tracking_confidence: f64,
+    /// MediaPipe's model complexity (0 or 1).
+    #[arg(long, default_value_t = 1)]
+    model_complexity: u8,
+    /// Stop after this many frames.
+    #[arg(long)]
+    max_frames: Option<usize>,
+}
+
+fn run_pose(args: &PoseArgs, progress: bool) -> anyhow::Result<()> {
+    let opts = pose::PoseOptions {
+        hand: args.hand,
+        mirrored: args.mirrored,
+        min_detection_confidence: args.min_detection_confidence,
+        min_tracking_confidence: args.min_tracking_confidence,
+        model_complexity: args.model_complexity,
+        max_frames: args.max_frames,
+    };
+    let staged = fsutil::Staged::new(&args.output)?;
+    let s = pose::run_pose(&args.video, staged.path(), &opts, progress)?;
+    let dest = staged.commit()?;
+    #[allow(clippy::print_stderr)]
+    {
+        eprintln!(
+            "{} frames, {} with a detected hand, {:.1} s ({:.1} frames/s); wrote {}",
+            s.n_frames,
+            s.n_detected,
+            s.seconds,
+            s.n_frames as f64 / s.seconds.max(1e-9),
+            dest.display()
+        );
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(level))
+        .format_timestamp(None)
+        .init();
+    let result = match cli.command {
+        Command::Pose(args) => run_pose(&args, !cli.quiet),
+        Command::Synth(args) => synth::run(&args),
+        Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            #[allow(clippy::print_stderr)]
+            {
+                eprintln!("error: {e:#}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

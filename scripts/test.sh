@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Every check CI runs: set-up, formatting, clippy, docs and all the tests.
+# Usage: scripts/test.sh
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+scripts/setup.sh
+export VGRASP_PYTHON="$root/.venv/bin/python"
+echo "[test] cargo fmt --check" >&2
+cargo fmt --all --check
+echo "[test] cargo clippy" >&2
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "[test] cargo doc" >&2
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+echo "[test] cargo test" >&2
+cargo test --workspace --locked

@@ -1,0 +1,449 @@
+//! `vgrasp reconstruct` and `vgrasp synth` (issue 2).
+
+use std::path::Path;
+
+use crate::{fails, json, ok, root, shared};
+
+fn frames(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    serde_json::from_value(v["frames"].clone()).unwrap()
+}
+
+fn assert_reference(p: &Path, stage: &str) -> Vec<Vec<f64>> {
+    let v = json(p);
+    assert_eq!(v["format"], "vgrasp.reference");
+    assert_eq!(v["version"], 1);
+    assert_eq!(v["units"], "degrees");
+    assert_eq!(v["stage"], stage);
+    assert_eq!(v["joints"].as_array().unwrap().len(), 20);
+    assert_eq!(v["joints"][5], "index_prox_z");
+    assert_eq!(
+        v["provenance"]["input"]["sha256"].as_str().unwrap().len(),
+        64
+    );
+    let f = frames(&v);
+    assert!(
+        !f.is_empty()
+            && f.iter()
+                .all(|r| r.len() == 20 && r.iter().all(|a| a.is_finite()))
+    );
+    f
+}
+
+#[test]
+fn bundled_default_runs_every_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = root().join("assets/motions/cylinder.keypoints.json");
+    let input = input.to_str().unwrap();
+    ok(
+        dir.path(),
+        &[
+            "reconstruct",
+            input,
+            "-o",
+            "ref.json",
+            "--plot",
+            "ref.png",
+            "--report",
+            "rep.json",
+            "--export-bvh",
+            "ref.bvh",
+        ],
+    );
+    let f = assert_reference(&dir.path().join("ref.json"), "final");
+    assert_eq!(f.len(), 90);
+    let png = std::fs::read(dir.path().join("ref.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let rep = json(&dir.path().join("rep.json"));
+    let stages = rep["stages"].as_array().unwrap();
+    let names: Vec<&str> = stages
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["raw", "filtered", "optimized", "final"]);
+    let jitter = |i: usize| stages[i]["jitter_deg"].as_f64().unwrap();
+    assert!(
+        jitter(3) < 0.5 * jitter(0),
+        "reconstruction halves the jitter at least: {} -> {}",
+        jitter(0),
+        jitter(3)
+    );
+    assert_eq!(stages[3]["limit_violations"]["count"], 0);
+    assert!(stages[2]["e1"].as_f64().unwrap() < stages[1]["e1"].as_f64().unwrap());
+    assert!(!rep["windows"].as_array().unwrap().is_empty());
+    // the exported BVH reads back to the same angles
+    ok(
+        dir.path(),
+        &[
+            "reconstruct",
+            "ref.bvh",
+            "-o",
+            "back.json",
+            "--until",
+            "raw",
+        ],
+    );
+    let back = assert_reference(&dir.path().join("back.json"), "raw");
+    for (a, b) in f.iter().zip(&back) {
+        for j in 0..20 {
+            assert!(
+                (a[j] - b[j]).abs() < 0.01,
+                "joint {j}: {} vs {}",
+                a[j],
+                b[j]
+            );
+        }
+    }
+    // no temporary files left behind
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names.iter().all(|n| !n.starts_with(".vgrasp-")),
+        "{names:?}"
+    );
+}
+
+#[test]
+fn until_stops_after_each_stage_and_is_seeded() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = root().join("assets/motions/sphere.keypoints.json");
+    let input = input.to_str().unwrap();
+    let mut last = Vec::new();
+    for stage in ["raw", "filtered", "optimized"] {
+        ok(
+            dir.path(),
+            &[
+                "reconstruct",
+                input,
+                "-o",
+                &format!("{stage}.json"),
+                "--until",
+                stage,
+            ],
+        );
+        last = assert_reference(&dir.path().join(format!("{stage}.json")), stage);
+    }
+    ok(
+        dir.path(),
+        &[
+            "reconstruct",
+            input,
+            "-o",
+            "again.json",
+            "--until",
+            "optimized",
+        ],
+    );
+    assert_eq!(
+        frames(&json(&dir.path().join("again.json"))),
+        last,
+        "same seed, same result"
+    );
+}
+
+#[test]
+fn csv_roundtrip_through_synth() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(
+        dir.path(),
+        &["synth", "pinch", "--clean", "-o", "pinch.csv"],
+    );
+    ok(
+        dir.path(),
+        &["reconstruct", "pinch.csv", "-o", "p.json", "--until", "raw"],
+    );
+    let f = assert_reference(&dir.path().join("p.json"), "raw");
+    assert_eq!(f.len(), 90);
+    // the pinch closes the index finger
+    assert!(
+        f[89][4] > 40.0 && f[0][4] < 10.0,
+        "{} {}",
+        f[0][4],
+        f[89][4]
+    );
+}
+
+#[test]
+fn shared_keypoints_and_bvh() {
+    let dir = tempfile::tempdir().unwrap();
+    for rel in [
+        "hand-video/human_joint_right.json",
+        "hand-video/mediapipe-0.10.21_legacy_world_landmarks.json",
+    ] {
+        let Some(p) = shared(rel) else { return };
+        ok(
+            dir.path(),
+            &[
+                "reconstruct",
+                p.to_str().unwrap(),
+                "-o",
+                "k.json",
+                "--report",
+                "k_rep.json",
+            ],
+        );
+        let f = assert_reference(&dir.path().join("k.json"), "final");
+        assert_eq!(f.len(), 621);
+        let rep = json(&dir.path().join("k_rep.json"));
+        let raw = &rep["stages"][0];
+        // abduction is read in the palm frame: no wild values near 90 degrees of flexion
+        assert!(
+            raw["limit_violations"]["max_excess_deg"].as_f64().unwrap() < 60.0,
+            "{rel}: {raw}"
+        );
+    }
+    let Some(bvh) = shared("bvh/clenching.bvh") else {
+        return;
+    };
+    let err = ok(
+        dir.path(),
+        &[
+            "reconstruct",
+            bvh.to_str().unwrap(),
+            "-o",
+            "b.json",
+            "--plot",
+            "b.svg",
+        ],
+    );
+    assert!(
+        err.contains("declares 190 frames but 191"),
+        "the extra row is reported: {err}"
+    );
+    let f = assert_reference(&dir.path().join("b.json"), "final");
+    assert_eq!(f.len(), 191);
+    // the clench flexes the index knuckle
+    let max_flex = f.iter().map(|r| r[4]).fold(f64::MIN, f64::max);
+    assert!(max_flex > 30.0, "index flexion peaks at {max_flex}");
+    assert!(
+        std::fs::read_to_string(dir.path().join("b.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+}
+
+#[test]
+fn bad_inputs_fail_cleanly_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hand: Vec<[f64; 3]> = (0..21)
+        .map(|k| [0.001 * k as f64, 0.01 * (k % 4) as f64, 0.0])
+        .collect();
+    let h = serde_json::to_string(&hand).unwrap();
+    let bvh_head = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n End Site\n {\n  OFFSET 0 0 1\n }\n}\nMOTION\n";
+    let cases: Vec<(&str, String, &[&str])> = vec![
+        ("empty.json", String::new(), &["empty"]),
+        ("garbage.json", "{not json".into(), &["line 1"]),
+        (
+            "nan.json",
+            "{\"frames\": [[[0, 0, NaN]]]}".into(),
+            &["line 1 column"],
+        ),
+        (
+            "inf.csv",
+            format!("{}\n", ["inf"; 20].join(",")),
+            &["line 1", "not a finite number"],
+        ),
+        (
+            "few.json",
+            "{\"frames\": [[[0, 0, 0]]]}".into(),
+            &["frame 0", "expected 21 keypoints"],
+        ),
+        ("noframes.json", "{\"frames\": []}".into(), &["no frames"]),
+        (
+            "cols.csv",
+            "1,2,3\n".into(),
+            &["line 1", "expected 20 columns"],
+        ),
+        ("noframes.csv", "# nothing\n".into(), &["no frames"]),
+        (
+            "second.json",
+            format!("{{\"frames\": [{h}, [[0,0,0]]]}}"),
+            &["frame 1", "expected 21 keypoints"],
+        ),
+        (
+            "trunc.bvh",
+            "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n".into(),
+            &["truncated"],
+        ),
+        (
+            "short.bvh",
+            format!("{bvh_head}Frames: 2\nFrame Time: 0.1\n1 2 3\n1 2\n"),
+            &["line 15", "frame 1", "expected 3 values"],
+        ),
+        (
+            "zero.bvh",
+            format!("{bvh_head}Frames: 1\nFrame Time: 0\n1 2 3\n"),
+            &["line 13", "Frame Time must be positive"],
+        ),
+        (
+            "neg.bvh",
+            format!("{bvh_head}Frames: 1\nFrame Time: -0.04\n1 2 3\n"),
+            &["Frame Time must be positive"],
+        ),
+        (
+            "few.bvh",
+            format!("{bvh_head}Frames: 3\nFrame Time: 0.1\n1 2 3\n"),
+            &["truncated", "declares 3"],
+        ),
+        (
+            "bones.bvh",
+            format!("{bvh_head}Frames: 1\nFrame Time: 0.1\n1 2 3\n"),
+            &["unknown bone names", "--bvh-map"],
+        ),
+        ("fake.mp4", "this is not a video".into(), &["fake.mp4"]),
+    ];
+    for (name, content, wants) in cases {
+        std::fs::write(d.join(name), content).unwrap();
+        let err = fails(
+            d,
+            &["reconstruct", name, "-o", "out.json", "--plot", "out.png"],
+        );
+        assert!(
+            err.contains(name),
+            "{name}: the error names the file:\n{err}"
+        );
+        for w in wants {
+            assert!(err.contains(w), "{name}: expected {w:?} in:\n{err}");
+        }
+        assert!(
+            !d.join("out.json").exists() && !d.join("out.png").exists(),
+            "{name}: no partial output"
+        );
+    }
+    let err = fails(d, &["reconstruct", "missing.json", "-o", "out.json"]);
+    assert!(
+        err.contains("missing.json") && err.contains("no such file"),
+        "{err}"
+    );
+    let leftovers: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".vgrasp-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn bad_config_names_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("c.toml"), "[clip]\nthumb-x = 22\nthumb-q = 3\n").unwrap();
+    let input = root().join("assets/motions/pinch.keypoints.json");
+    let err = fails(
+        d,
+        &[
+            "reconstruct",
+            input.to_str().unwrap(),
+            "-o",
+            "o.json",
+            "--config",
+            "c.toml",
+        ],
+    );
+    assert!(
+        err.contains("c.toml") && err.contains("line 3") && err.contains("thumb-q"),
+        "{err}"
+    );
+    std::fs::write(d.join("c.toml"), "[clip]\nother-z = -1\n").unwrap();
+    let err = fails(
+        d,
+        &[
+            "reconstruct",
+            input.to_str().unwrap(),
+            "-o",
+            "o.json",
+            "--config",
+            "c.toml",
+        ],
+    );
+    assert!(err.contains("other-z"), "{err}");
+}
+
+#[test]
+fn long_inputs_run_in_bounded_memory() {
+    // 100k frames of angles, under a 2 GiB address-space limit
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut csv = String::new();
+    for t in 0..100_000 {
+        let row: Vec<String> = (0..20)
+            .map(|j| format!("{:.3}", 20.0 + 15.0 * ((t as f64) * 0.01 + j as f64).sin()))
+            .collect();
+        csv.push_str(&row.join(","));
+        csv.push('\n');
+    }
+    std::fs::write(d.join("long.csv"), csv).unwrap();
+    let cmd = format!(
+        "ulimit -v 2097152; exec '{}' --quiet reconstruct long.csv -o long.json --budget 300",
+        env!("CARGO_BIN_EXE_vgrasp")
+    );
+    let out = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(&cmd)
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(frames(&json(&d.join("long.json"))).len(), 100_000);
+}
+
+#[test]
+fn video_through_pose() {
+    let Some(video) = shared("hand-video/human_hand_video.mp4") else {
+        return;
+    };
+    let reference = shared("hand-video/mediapipe-0.10.21_legacy_world_landmarks.json").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        d,
+        &[
+            "reconstruct",
+            video.to_str().unwrap(),
+            "-o",
+            "v.json",
+            "--keypoints-out",
+            "kp.json",
+            "--plot",
+            "v.png",
+        ],
+    );
+    assert_eq!(assert_reference(&d.join("v.json"), "final").len(), 621);
+    // the extractor reproduces the reference landmarks
+    let ours = json(&d.join("kp.json"));
+    let theirs = json(&reference);
+    let (mut sum, mut n, mut worst) = (0.0, 0usize, 0.0f64);
+    for (a, b) in ours["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(theirs["frames"].as_array().unwrap())
+    {
+        assert_eq!(a["detected"], true);
+        for (p, q) in a["world"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(b["world"].as_array().unwrap())
+        {
+            for i in 0..3 {
+                let e = (p[i].as_f64().unwrap() - q[i].as_f64().unwrap()).abs();
+                sum += e;
+                n += 1;
+                worst = worst.max(e);
+            }
+        }
+    }
+    let mean_mm = 1000.0 * sum / n as f64;
+    assert!(
+        mean_mm < 1.0 && worst < 0.01,
+        "mean {mean_mm:.3} mm, worst {:.2} mm",
+        worst * 1000.0
+    );
+}
