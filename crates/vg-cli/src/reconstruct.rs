@@ -321,7 +321,7 @@ fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
             toml::from_str::<ReconstructConfig>(&text).map_err(|e| {
                 let line = e
                     .span()
-                    .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+                    .map(|s| vg_filter::error::line_of(&text, s.start));
                 anyhow::anyhow!(
                     "{}: line {}: {}",
                     p.display(),

@@ -498,7 +498,7 @@ impl BvhMapping {
                 .map(|s| {
                     format!(
                         "line {}",
-                        text[..s.start.min(text.len())].lines().count().max(1)
+                        crate::error::line_of(text, s.start)
                     )
                 })
                 .unwrap_or_else(|| "mapping".into());

@@ -11,7 +11,7 @@ use crate::motion::{JointKind, Motion, NUM_JOINTS};
 
 /// Peak-clipping thresholds γ, degrees per frame (paper §6.1.1).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct ClipConfig {
     /// Thumb flexion (X) threshold, degrees/frame. Default 22.
     pub thumb_x: f64,
