@@ -1,0 +1,706 @@
+//! [`GraspEnv`]: one hand, one object, one reference motion.
+//!
+//! # Scene
+//! The palm is fixed with its palmar side facing down (world `-Z`), so gravity pulls a held
+//! object out of the hand. The object floats with gravity off during an episode (nothing holds
+//! it but its own damping): it is placed where the reference grasp closes, the centroid of the
+//! reference fingertips at the reference's most flexed frame, pushed out along the palmar normal
+//! if it would overlap the palm. The hold test ([`GraspEnv::hold_test`]) then turns gravity on.
+//!
+//! # Observation (199 values, `f32`, all in the palm frame; Eq. 4-6)
+//! | range | what |
+//! |---|---|
+//! | 0..45 | positions of the 15 links (thumb..pinky × proximal, middle, distal), m |
+//! | 45..105 | their orientations, unit quaternions `w, x, y, z` |
+//! | 105..150 | their linear velocities, m/s |
+//! | 150..195 | their angular velocities, rad/s |
+//! | 195 | phase φ in [0, 1] |
+//! | 196 | size factor λ |
+//! | 197 | `d^p`: Σ over tips of the tip-surface to object-surface distance, m (Eq. 5) |
+//! | 198 | `d^c`: distance from the fingertip centroid to the object's centre of mass, m (Eq. 6) |
+//!
+//! # Action
+//! 20 joint-velocity targets, rad/s, in [`vg_filter::JOINT_NAMES`] order, clipped to
+//! `±max-joint-velocity` (default 4 rad/s). A NaN action is an error.
+//!
+//! # Episode
+//! The reference motion is resampled at the control rate (30 Hz by default; each control step
+//! runs `substeps` physics steps). Reset puts the hand at the reference's first frame; step `t`
+//! is scored against the reference at time `(t + 1) / control-hz`; the episode is truncated
+//! after the last reference frame. It terminates early when the object is lost (farther than
+//! `lost-distance` from the palm) and is truncated, flagged `blew_up`, when the physics gives a
+//! non-finite state.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::{RngExt, SeedableRng};
+use rapier3d::parry::query::contact;
+use rapier3d::prelude::{
+    ColliderBuilder, ColliderHandle, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
+};
+use serde::{Deserialize, Serialize};
+use vg_filter::{Motion, NUM_JOINTS};
+use vg_hand::sim::{isometry, pose};
+use vg_hand::{Hand, HandBuilder, HandSpec, Kinematics, NUM_LINKS, SimConfig, groups};
+
+use crate::EnvError;
+use crate::metrics::{Eta, EtaTracker, sim_lcss};
+use crate::objects::{ObjectConfig, ObjectKind};
+use crate::reward::{RewardConfig, RewardInputs, RewardTerms};
+
+/// Observation length (Eq. 4).
+pub const OBS_DIM: usize = 199;
+/// Action length: one velocity target per joint.
+pub const ACT_DIM: usize = NUM_JOINTS;
+
+/// Environment settings (`[env]` plus its sections in a run config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Control rate, Hz. Default 30.
+    pub control_hz: f64,
+    /// Physics steps per control step. Default 4 (dt = 1/120 s at 30 Hz).
+    pub substeps: usize,
+    /// Solver iterations per physics step. Default 2.
+    pub solver_iterations: usize,
+    /// Contact prediction distance, m. Default 0.002.
+    pub prediction_distance: f64,
+    /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
+    /// default is most of a fingertip's radius at hand scale).
+    pub allowed_penetration: f64,
+    /// Natural frequency of the soft contact constraints, Hz. Default 240: at rapier's 30 Hz a
+    /// 0.1 kg object squeezed by the fingers sank 4-6 mm into a fingertip; 120 Hz gave 0.8 mm
+    /// and 240 Hz 0.6 mm (2 solver iterations, tracking the reference on a λ = 0.75 sphere).
+    pub contact_frequency: f64,
+    /// Largest joint-velocity target, rad/s. Default 4.
+    pub max_joint_velocity: f64,
+    /// A fingertip touches the object when its surface is within this distance, m. Default 0.002.
+    pub contact_tolerance: f64,
+    /// The object is lost beyond this distance from the palm centre, m. Default 0.3.
+    pub lost_distance: f64,
+    /// Sim (Eq. 18) match threshold on the L2 norm of joint-angle differences, radians.
+    /// Default 0.5 (the paper's `d_min`).
+    pub sim_d_min: f64,
+    /// Objects sampled at reset.
+    pub object: ObjectConfig,
+    /// Reward weights and scales.
+    pub reward: RewardConfig,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            control_hz: 30.0,
+            substeps: 4,
+            solver_iterations: 2,
+            prediction_distance: 0.002,
+            allowed_penetration: 0.0005,
+            contact_frequency: 240.0,
+            max_joint_velocity: 4.0,
+            contact_tolerance: 0.002,
+            lost_distance: 0.3,
+            sim_d_min: 0.5,
+            object: ObjectConfig::default(),
+            reward: RewardConfig::default(),
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(EnvError::Config(format!(
+                    "env.{name}: must be > 0, got {v}"
+                )))
+            }
+        };
+        pos("control-hz", self.control_hz)?;
+        pos("max-joint-velocity", self.max_joint_velocity)?;
+        pos("contact-tolerance", self.contact_tolerance)?;
+        pos("lost-distance", self.lost_distance)?;
+        pos("allowed-penetration", self.allowed_penetration)?;
+        pos("contact-frequency", self.contact_frequency)?;
+        pos("sim-d-min", self.sim_d_min)?;
+        if self.substeps == 0 {
+            return Err(EnvError::Config("env.substeps: must be at least 1".into()));
+        }
+        self.object.validate()?;
+        self.reward.validate()?;
+        Ok(())
+    }
+
+    /// Physics time step, s: `1 / (control-hz · substeps)`.
+    pub fn dt(&self) -> f64 {
+        1.0 / (self.control_hz * self.substeps as f64)
+    }
+
+    fn sim_config(&self) -> SimConfig {
+        SimConfig {
+            dt: self.dt(),
+            solver_iterations: self.solver_iterations,
+            prediction_distance: self.prediction_distance,
+            ..SimConfig::default()
+        }
+    }
+}
+
+/// What one step measured, beside the reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct StepInfo {
+    /// Every reward term.
+    pub reward: RewardTerms,
+    /// Which fingertips touch the object.
+    pub tip_contact: [bool; 5],
+    /// Deepest penetration of any hand collider into the object this step, m (≥ 0).
+    pub penetration: f64,
+    /// Set on the step that ends an episode.
+    pub episode: Option<EpisodeInfo>,
+}
+
+/// Summary of a finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeInfo {
+    /// Sum of rewards.
+    pub episode_return: f64,
+    /// Steps taken.
+    pub length: usize,
+    /// Sim(X, Y) of Eq. 18, a fraction.
+    pub sim: f64,
+    /// η of Eq. 19.
+    pub eta: Eta,
+    /// Steps each fingertip spent touching the object.
+    pub tip_contact_steps: [usize; 5],
+    /// First step with all five tips touching.
+    pub all_tips_step: Option<usize>,
+    /// Deepest penetration over the episode, mm.
+    pub max_penetration_mm: f64,
+    /// Largest joint-limit violation over the episode, degrees.
+    pub max_limit_violation_deg: f64,
+    /// The object left the hand (terminated).
+    pub object_lost: bool,
+    /// The physics blew up (truncated, flagged).
+    pub blew_up: bool,
+    /// The object.
+    pub object: ObjectKind,
+    /// Its size factor.
+    pub lambda: f64,
+}
+
+/// The result of [`GraspEnv::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step<'a> {
+    /// The observation after the step (the final one when the episode ended).
+    pub obs: &'a [f32; OBS_DIM],
+    /// The reward.
+    pub reward: f64,
+    /// The task ended (object lost).
+    pub terminated: bool,
+    /// The time limit (the end of the reference) or a physics blow-up.
+    pub truncated: bool,
+    /// Details.
+    pub info: &'a StepInfo,
+}
+
+/// The outcome of the hold test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HoldResult {
+    /// How far the object moved while the hand held its final pose under gravity, m.
+    pub displacement: f64,
+    /// `displacement < 0.02` m.
+    pub success: bool,
+}
+
+/// The reference motion at the control rate, with everything the reward needs precomputed.
+#[derive(Debug, Clone)]
+struct Reference {
+    /// Joint angles per control step, radians.
+    angles: Vec<[f64; NUM_JOINTS]>,
+    /// Link orientations per control step.
+    rotations: Vec<[UnitQuaternion<f64>; NUM_LINKS]>,
+    /// Link angular velocities per control step, rad/s.
+    angvel: Vec<[Vector3<f64>; NUM_LINKS]>,
+    /// Fingertips per control step, palm frame.
+    tips: Vec<[Point3<f64>; 5]>,
+    /// Centroid of the fingertips at the most flexed frame, palm frame.
+    grasp_centroid: Point3<f64>,
+}
+
+impl Reference {
+    fn new(motion: &Motion, kin: &Kinematics, control_hz: f64) -> Result<Self, EnvError> {
+        let duration = (motion.len() - 1) as f64 / motion.fps;
+        let k = (duration * control_hz + 1e-9).floor() as usize + 1;
+        if k < 2 {
+            return Err(EnvError::Config(format!(
+                "reference: {} frames at {} fps are shorter than one control step at {control_hz} Hz",
+                motion.len(),
+                motion.fps
+            )));
+        }
+        let angles: Vec<[f64; NUM_JOINTS]> = (0..k)
+            .map(|i| {
+                let x = i as f64 / control_hz * motion.fps;
+                let a = (x.floor() as usize).min(motion.len() - 1);
+                let b = (a + 1).min(motion.len() - 1);
+                let s = x - a as f64;
+                std::array::from_fn(|j| {
+                    (motion.frames[a][j] + s * (motion.frames[b][j] - motion.frames[a][j]))
+                        .to_radians()
+                })
+            })
+            .collect();
+        let poses: Vec<_> = angles.iter().map(|a| kin.forward(a)).collect();
+        let rotations = poses.iter().map(|p| p.links.map(|l| l.rotation)).collect();
+        let tips = poses.iter().map(|p| p.fingertips).collect();
+        let dt = 1.0 / control_hz;
+        let angvel = (0..k)
+            .map(|i| {
+                let (a, b) = if i == 0 { (0, 1) } else { (i - 1, i) };
+                kin.link_velocities(&angles[a], &angles[b], dt)
+                    .map(|v| v.angular)
+            })
+            .collect();
+        let grasp = (0..k)
+            .max_by(|&a, &b| flexion(&angles[a]).total_cmp(&flexion(&angles[b])))
+            .unwrap_or(k - 1);
+        let c = poses[grasp]
+            .fingertips
+            .iter()
+            .fold(Vector3::zeros(), |s, p| s + p.coords)
+            / 5.0;
+        Ok(Reference {
+            angles,
+            rotations,
+            angvel,
+            tips,
+            grasp_centroid: Point3::from(c),
+        })
+    }
+
+    fn steps(&self) -> usize {
+        self.angles.len() - 1
+    }
+}
+
+fn flexion(a: &[f64; NUM_JOINTS]) -> f64 {
+    (0..NUM_JOINTS).filter(|j| j % 4 != 1).map(|j| a[j]).sum()
+}
+
+struct Scene {
+    world: PhysicsWorld,
+    hand: Hand,
+    object: RigidBodyHandle,
+    object_collider: ColliderHandle,
+}
+
+/// One grasping environment. Gymnasium semantics: [`GraspEnv::reset`] then [`GraspEnv::step`]
+/// until `terminated` or `truncated`.
+pub struct GraspEnv {
+    cfg: EnvConfig,
+    spec: HandSpec,
+    reference: Reference,
+    palm_pose: Isometry3<f64>,
+    rng: rand_pcg::Pcg64Mcg,
+    scene: Option<Scene>,
+    kind: ObjectKind,
+    lambda: f64,
+    t: usize,
+    obs: [f32; OBS_DIM],
+    info: StepInfo,
+    // episode accumulators
+    ret: f64,
+    sim_angles: Vec<[f64; NUM_JOINTS]>,
+    eta: EtaTracker,
+    tip_steps: [usize; 5],
+    max_pen: f64,
+    max_limit: f64,
+    done: bool,
+}
+
+impl GraspEnv {
+    /// An environment for `reference` (degrees) on the hand `spec`.
+    pub fn new(cfg: EnvConfig, spec: HandSpec, reference: &Motion) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let kin = Kinematics::new(&spec).map_err(|e| EnvError::Config(format!("hand: {e}")))?;
+        let reference = Reference::new(reference, &kin, cfg.control_hz)?;
+        // palmar side down: rotate half a turn about X
+        let palm_pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.3),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let n = reference.steps() + 1;
+        Ok(GraspEnv {
+            kind: cfg.object.kinds[0],
+            lambda: cfg.object.lambda_range[0],
+            cfg,
+            spec,
+            reference,
+            palm_pose,
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(0),
+            scene: None,
+            t: 0,
+            obs: [0.0; OBS_DIM],
+            info: StepInfo::default(),
+            ret: 0.0,
+            sim_angles: Vec::with_capacity(n),
+            eta: EtaTracker::default(),
+            tip_steps: [0; 5],
+            max_pen: 0.0,
+            max_limit: 0.0,
+            done: true,
+        })
+    }
+
+    /// Control steps per episode.
+    pub fn episode_steps(&self) -> usize {
+        self.reference.steps()
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// The current object and size factor.
+    pub fn object(&self) -> (ObjectKind, f64) {
+        (self.kind, self.lambda)
+    }
+
+    /// Fixes the next resets' object and λ (evaluation): narrows the sampled set to one case.
+    pub fn set_object(&mut self, kind: ObjectKind, lambda: f64) -> Result<&mut Self, EnvError> {
+        if !(lambda.is_finite() && lambda > 0.0) {
+            return Err(EnvError::Config(format!(
+                "lambda: must be > 0, got {lambda}"
+            )));
+        }
+        self.cfg.object.kinds = vec![kind];
+        self.cfg.object.lambda_range = [lambda, lambda];
+        Ok(self)
+    }
+
+    /// Starts an episode. `Some(seed)` re-seeds the environment's generator; `None` continues it.
+    pub fn reset(&mut self, seed: Option<u64>) -> &[f32; OBS_DIM] {
+        if let Some(s) = seed {
+            self.rng = rand_pcg::Pcg64Mcg::seed_from_u64(s);
+        }
+        let o = &self.cfg.object;
+        self.kind = o.kinds[self.rng.random_range(0..o.kinds.len())];
+        let [lo, hi] = o.lambda_range;
+        self.lambda = if hi > lo {
+            self.rng.random_range(lo..hi)
+        } else {
+            lo
+        };
+        self.scene = Some(self.build_scene());
+        self.t = 0;
+        self.ret = 0.0;
+        self.sim_angles.clear();
+        self.eta = EtaTracker::default();
+        self.tip_steps = [0; 5];
+        self.max_pen = 0.0;
+        self.max_limit = 0.0;
+        self.done = false;
+        self.info = StepInfo::default();
+        let measured = self.measure();
+        self.write_obs(&measured);
+        &self.obs
+    }
+
+    fn object_size(&self) -> f64 {
+        self.lambda * self.cfg.object.base_size
+    }
+
+    fn build_scene(&self) -> Scene {
+        let mut world = self.cfg.sim_config().world().expect("validated settings");
+        world.integration_parameters.normalized_allowed_linear_error =
+            self.cfg.allowed_penetration as f32;
+        world
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = self.cfg.contact_frequency as f32;
+        let hand = HandBuilder::new(self.spec.clone())
+            .palm_pose(self.palm_pose)
+            .insert(&mut world)
+            .expect("validated hand");
+        hand.set_joint_angles(&mut world, &self.reference.angles[0]);
+        let size = self.object_size();
+        let o = &self.cfg.object;
+        let c = self.reference.grasp_centroid;
+        let min_z = self.spec.palm.half_extents[2] + self.kind.half_height(size) + 0.002;
+        let centre = Point3::new(c.x, c.y, c.z.max(min_z));
+        let (shape, rot) = match self.kind {
+            ObjectKind::Sphere => (
+                ColliderBuilder::ball((0.5 * size) as f32),
+                UnitQuaternion::identity(),
+            ),
+            ObjectKind::Cube => {
+                let h = (0.5 * size) as f32;
+                (ColliderBuilder::cuboid(h, h, h), UnitQuaternion::identity())
+            }
+            ObjectKind::Cylinder => (
+                ColliderBuilder::cylinder((0.75 * size) as f32, (0.5 * size) as f32),
+                // rapier's cylinder axis is Y; lay it along the palm's X
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
+            ),
+        };
+        let world_pose =
+            self.palm_pose * Isometry3::from_parts(Translation3::from(centre.coords), rot);
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose(&world_pose))
+                .gravity_scale(0.0)
+                .linear_damping(o.damping as f32)
+                .angular_damping(o.damping as f32)
+                .can_sleep(false),
+        );
+        let collider = world.insert_collider(
+            shape
+                .mass(o.mass as f32)
+                .friction(o.friction as f32)
+                .collision_groups(groups::object()),
+            Some(body),
+        );
+        Scene {
+            world,
+            hand,
+            object: body,
+            object_collider: collider,
+        }
+    }
+
+    /// Advances one control step with joint-velocity targets `action` (rad/s).
+    pub fn step(&mut self, action: &[f64; ACT_DIM]) -> Result<Step<'_>, EnvError> {
+        if self.done || self.scene.is_none() {
+            return Err(EnvError::NeedsReset);
+        }
+        if let Some(j) = action.iter().position(|a| a.is_nan()) {
+            return Err(EnvError::NanAction { joint: j });
+        }
+        let max = self.cfg.max_joint_velocity;
+        let targets: [f64; ACT_DIM] = std::array::from_fn(|j| action[j].clamp(-max, max));
+        {
+            let scene = self.scene.as_mut().expect("checked above");
+            scene
+                .hand
+                .set_joint_velocity_targets(&mut scene.world, &targets);
+            for _ in 0..self.cfg.substeps {
+                scene.world.step();
+            }
+        }
+        self.t += 1;
+        let blew_up = !self.scene_is_finite();
+        let m = if blew_up {
+            Measured::default()
+        } else {
+            self.measure()
+        };
+        let phase = self.t as f64 / self.reference.steps() as f64;
+        let r = &self.reference;
+        let k = self.t.min(r.steps());
+        let rot_error_sum: f64 = (0..NUM_LINKS)
+            .map(|i| m.rotations[i].angle_to(&r.rotations[k][i]))
+            .sum();
+        let vel_error_sum: f64 = (0..NUM_LINKS)
+            .map(|i| (m.angvel[i] - r.angvel[k][i]).norm())
+            .sum();
+        let tip_error_sum: f64 = (0..5).map(|i| (m.tips[i] - r.tips[k][i]).norm()).sum();
+        let terms = self.cfg.reward.reward(&RewardInputs {
+            phase,
+            rot_error_sum,
+            vel_error_sum,
+            tip_error_sum,
+            tip_surface_dist: m.tip_dist.map(|d| d.max(0.0)),
+            tip_contact: m.tip_contact,
+            centroid_dist: m.centroid_dist,
+        });
+        let reward = if blew_up { 0.0 } else { terms.total };
+        self.ret += reward;
+        self.sim_angles.push(m.angles);
+        let all = m.tip_contact.iter().all(|&c| c);
+        self.eta.record(self.t - 1, m.centroid_dist, all);
+        for i in 0..5 {
+            self.tip_steps[i] += usize::from(m.tip_contact[i]);
+        }
+        self.max_pen = self.max_pen.max(m.penetration);
+        self.max_limit = self.max_limit.max(m.limit_violation);
+        let lost = !blew_up && m.object_distance > self.cfg.lost_distance;
+        let time_up = self.t >= self.reference.steps();
+        let terminated = lost;
+        let truncated = !lost && (time_up || blew_up);
+        self.info = StepInfo {
+            reward: terms,
+            tip_contact: m.tip_contact,
+            penetration: m.penetration,
+            episode: None,
+        };
+        if terminated || truncated {
+            self.done = true;
+            self.info.episode = Some(self.episode_info(lost, blew_up));
+        }
+        self.write_obs(&m);
+        Ok(Step {
+            obs: &self.obs,
+            reward,
+            terminated,
+            truncated,
+            info: &self.info,
+        })
+    }
+
+    fn episode_info(&self, lost: bool, blew_up: bool) -> EpisodeInfo {
+        let r = &self.reference.angles[1..=self.t.min(self.reference.steps())];
+        let sim = sim_lcss(&self.sim_angles, r, self.cfg.sim_d_min);
+        let eta = self
+            .eta
+            .eta(self.lambda, self.cfg.object.base_size)
+            .unwrap_or(Eta {
+                value: f64::NAN,
+                step: 0,
+                all_tips_touched: false,
+            });
+        EpisodeInfo {
+            episode_return: self.ret,
+            length: self.t,
+            sim,
+            eta,
+            tip_contact_steps: self.tip_steps,
+            all_tips_step: self.eta.all_tips_step(),
+            max_penetration_mm: 1000.0 * self.max_pen,
+            max_limit_violation_deg: self.max_limit.to_degrees(),
+            object_lost: lost,
+            blew_up,
+            object: self.kind,
+            lambda: self.lambda,
+        }
+    }
+
+    fn scene_is_finite(&self) -> bool {
+        let Some(s) = &self.scene else { return false };
+        let o = &s.world.bodies[s.object];
+        s.hand.is_finite(&s.world) && o.position().is_finite() && o.linvel().is_finite()
+    }
+
+    fn measure(&self) -> Measured {
+        let s = self.scene.as_ref().expect("a scene after reset");
+        let world = &s.world;
+        let angles = s.hand.joint_angles(world);
+        let links = s.hand.link_poses(world);
+        let vels = s.hand.link_velocities(world);
+        let tips = s.hand.fingertips(world);
+        let inv = self.palm_pose.inverse();
+        let obj = &world.colliders[s.object_collider];
+        let obj_pose = obj.position();
+        let com = inv * Point3::from(isometry(obj_pose).translation.vector);
+        let mut tip_dist = [f64::INFINITY; 5];
+        let mut penetration = 0.0f64;
+        let tip_colliders = s.hand.tip_colliders();
+        for &h in s.hand.colliders() {
+            let c = &world.colliders[h];
+            if let Ok(Some(ct)) = contact(c.position(), c.shape(), obj_pose, obj.shape(), 1.0) {
+                let d = f64::from(ct.dist);
+                penetration = penetration.max(-d);
+                if let Some(i) = tip_colliders.iter().position(|&t| t == h) {
+                    tip_dist[i] = d;
+                }
+            }
+        }
+        let tip_contact = tip_dist.map(|d| d < self.cfg.contact_tolerance);
+        let centroid = tips.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 5.0;
+        let limits = self.spec.joint_limits_rad();
+        let limit_violation = (0..NUM_JOINTS)
+            .map(|j| {
+                (limits[j][0] - angles[j])
+                    .max(angles[j] - limits[j][1])
+                    .max(0.0)
+            })
+            .fold(0.0, f64::max);
+        Measured {
+            angles,
+            positions: links.map(|l| Point3::from(l.translation.vector)),
+            rotations: links.map(|l| l.rotation),
+            linvel: vels.map(|v| v.linear),
+            angvel: vels.map(|v| v.angular),
+            tips,
+            tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
+            tip_contact,
+            centroid_dist: (Point3::from(centroid) - com).norm(),
+            object_distance: com.coords.norm(),
+            penetration,
+            limit_violation,
+        }
+    }
+
+    fn write_obs(&mut self, m: &Measured) {
+        let o = &mut self.obs;
+        for i in 0..NUM_LINKS {
+            let p = m.positions[i];
+            let q = m.rotations[i].quaternion();
+            let (v, w) = (m.linvel[i], m.angvel[i]);
+            o[3 * i..3 * i + 3].copy_from_slice(&[p.x as f32, p.y as f32, p.z as f32]);
+            o[45 + 4 * i..45 + 4 * i + 4]
+                .copy_from_slice(&[q.w as f32, q.i as f32, q.j as f32, q.k as f32]);
+            o[105 + 3 * i..105 + 3 * i + 3].copy_from_slice(&[v.x as f32, v.y as f32, v.z as f32]);
+            o[150 + 3 * i..150 + 3 * i + 3].copy_from_slice(&[w.x as f32, w.y as f32, w.z as f32]);
+        }
+        o[195] = (self.t as f64 / self.reference.steps() as f64) as f32;
+        o[196] = self.lambda as f32;
+        o[197] = m.tip_dist.iter().map(|d| d.max(0.0)).sum::<f64>() as f32;
+        o[198] = m.centroid_dist as f32;
+    }
+
+    /// The hold test of a finished episode: the motors hold the final pose, gravity is turned on
+    /// for the object and the world runs `seconds`; reports how far the object moved.
+    pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
+        let steps = (seconds / self.cfg.dt()).round() as usize;
+        let Some(s) = self.scene.as_mut() else {
+            return Err(EnvError::NeedsReset);
+        };
+        let angles = s.hand.joint_angles(&s.world);
+        s.hand.set_joint_position_targets(&mut s.world, &angles);
+        let start = s.world.bodies[s.object].translation();
+        {
+            let rb = &mut s.world.bodies[s.object];
+            rb.set_gravity_scale(1.0, true);
+            rb.set_linear_damping(0.0);
+            rb.set_angular_damping(0.0);
+        }
+        for _ in 0..steps {
+            s.world.step();
+        }
+        let end = s.world.bodies[s.object].translation();
+        let d = f64::from((end - start).length());
+        let displacement = if d.is_finite() { d } else { f64::INFINITY };
+        self.done = true;
+        Ok(HoldResult {
+            displacement,
+            success: displacement < 0.02,
+        })
+    }
+
+    /// The simulated joint angles (radians) and the reference's at the current step.
+    pub fn joint_angles(&self) -> Option<([f64; NUM_JOINTS], [f64; NUM_JOINTS])> {
+        let s = self.scene.as_ref()?;
+        Some((
+            s.hand.joint_angles(&s.world),
+            self.reference.angles[self.t.min(self.reference.steps())],
+        ))
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct Measured {
+    angles: [f64; NUM_JOINTS],
+    positions: [Point3<f64>; NUM_LINKS],
+    rotations: [UnitQuaternion<f64>; NUM_LINKS],
+    linvel: [Vector3<f64>; NUM_LINKS],
+    angvel: [Vector3<f64>; NUM_LINKS],
+    tips: [Point3<f64>; 5],
+    tip_dist: [f64; 5],
+    tip_contact: [bool; 5],
+    centroid_dist: f64,
+    object_distance: f64,
+    penetration: f64,
+    limit_violation: f64,
+}

@@ -1,0 +1,184 @@
+//! [`EnvPool`]: `N` environments stepped in parallel with rayon over flat batched buffers.
+//!
+//! * Observations `N × 199` and actions `N × 20` are flat `f32` buffers, owned by the pool and
+//!   reused: a step allocates nothing.
+//! * Autoreset ([`AutoresetMode::SameStep`]): an environment whose episode ended is reset within
+//!   the same step; its row of `obs` holds the first observation of the new episode, and its row
+//!   of `final_obs` the last observation of the old one (to bootstrap a truncated episode).
+//! * Determinism: environment `i` is seeded from `(seed, i)` and owns its generator; results are
+//!   written by index, so 1 thread and 2 threads give bitwise the same trajectories.
+
+use rayon::prelude::*;
+use vg_filter::Motion;
+use vg_hand::HandSpec;
+
+use crate::EnvError;
+use crate::env::{ACT_DIM, EnvConfig, GraspEnv, OBS_DIM, StepInfo};
+
+/// What happens when an episode ends inside [`EnvPool::step`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AutoresetMode {
+    /// Reset in the same step; `final_obs` keeps the last observation. The default.
+    #[default]
+    SameStep,
+    /// Never reset automatically: the caller resets with [`EnvPool::reset_env`].
+    Disabled,
+}
+
+/// SplitMix64: the seed of environment `i` from the root seed.
+pub fn env_seed(root: u64, i: usize) -> u64 {
+    let mut z = root.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(i as u64 + 1));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A pool of grasp environments.
+pub struct EnvPool {
+    envs: Vec<GraspEnv>,
+    threads: rayon::ThreadPool,
+    mode: AutoresetMode,
+    /// Observations, `N × OBS_DIM`.
+    pub obs: Vec<f32>,
+    /// Last observation of the episode that ended at this step (rows of other envs are stale).
+    pub final_obs: Vec<f32>,
+    /// Rewards of the last step.
+    pub rewards: Vec<f32>,
+    /// `terminated` of the last step.
+    pub terminated: Vec<bool>,
+    /// `truncated` of the last step.
+    pub truncated: Vec<bool>,
+    /// Details of the last step, per environment.
+    pub infos: Vec<StepInfo>,
+}
+
+impl EnvPool {
+    /// `n` environments on `threads` worker threads (0: rayon's default).
+    pub fn new(
+        n: usize,
+        threads: usize,
+        cfg: &EnvConfig,
+        spec: &HandSpec,
+        reference: &Motion,
+    ) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::Config("env.num-envs: must be at least 1".into()));
+        }
+        let envs = (0..n)
+            .map(|_| GraspEnv::new(cfg.clone(), spec.clone(), reference))
+            .collect::<Result<Vec<_>, _>>()?;
+        let threads = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| EnvError::Config(format!("threads: {e}")))?;
+        Ok(EnvPool {
+            envs,
+            threads,
+            mode: AutoresetMode::SameStep,
+            obs: vec![0.0; n * OBS_DIM],
+            final_obs: vec![0.0; n * OBS_DIM],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            infos: vec![StepInfo::default(); n],
+        })
+    }
+
+    /// Sets the autoreset mode.
+    pub fn set_autoreset(&mut self, mode: AutoresetMode) -> &mut Self {
+        self.mode = mode;
+        self
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: a pool has at least one environment.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The environments.
+    pub fn envs_mut(&mut self) -> &mut [GraspEnv] {
+        &mut self.envs
+    }
+
+    /// Resets every environment; `Some(seed)` seeds environment `i` with [`env_seed`]`(seed, i)`.
+    pub fn reset(&mut self, seed: Option<u64>) -> &[f32] {
+        let (envs, obs) = (&mut self.envs, &mut self.obs);
+        self.threads.install(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_mut(OBS_DIM))
+                .enumerate()
+                .for_each(|(i, (env, o))| {
+                    o.copy_from_slice(env.reset(seed.map(|s| env_seed(s, i))));
+                });
+        });
+        &self.obs
+    }
+
+    /// Resets environment `i` alone (for [`AutoresetMode::Disabled`]).
+    pub fn reset_env(&mut self, i: usize, seed: Option<u64>) {
+        let o = self.envs[i].reset(seed);
+        self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(o);
+    }
+
+    /// Steps every environment with `actions` (`N × 20`, rad/s). A NaN action or a wrong length
+    /// is an error, and then no environment has moved.
+    pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
+        let n = self.envs.len();
+        if actions.len() != n * ACT_DIM {
+            return Err(EnvError::Config(format!(
+                "actions: expected {} values ({n} × {ACT_DIM}), got {}",
+                n * ACT_DIM,
+                actions.len()
+            )));
+        }
+        if let Some(k) = actions.iter().position(|a| a.is_nan()) {
+            return Err(EnvError::NanActionIn {
+                env: k / ACT_DIM,
+                joint: k % ACT_DIM,
+            });
+        }
+        let mode = self.mode;
+        let (envs, obs, fin, rew, term, trunc, infos) = (
+            &mut self.envs,
+            &mut self.obs,
+            &mut self.final_obs,
+            &mut self.rewards,
+            &mut self.terminated,
+            &mut self.truncated,
+            &mut self.infos,
+        );
+        self.threads.install(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_mut(OBS_DIM))
+                .zip(fin.par_chunks_mut(OBS_DIM))
+                .zip(actions.par_chunks(ACT_DIM))
+                .zip(
+                    rew.par_iter_mut()
+                        .zip(term.par_iter_mut())
+                        .zip(trunc.par_iter_mut())
+                        .zip(infos.par_iter_mut()),
+                )
+                .try_for_each(
+                    |((((env, o), f), a), (((r, te), tr), info))| -> Result<(), EnvError> {
+                        let act: [f64; ACT_DIM] = std::array::from_fn(|j| f64::from(a[j]));
+                        let s = env.step(&act)?;
+                        *r = s.reward as f32;
+                        *te = s.terminated;
+                        *tr = s.truncated;
+                        *info = *s.info;
+                        o.copy_from_slice(s.obs);
+                        if (s.terminated || s.truncated) && mode == AutoresetMode::SameStep {
+                            f.copy_from_slice(o);
+                            o.copy_from_slice(env.reset(None));
+                        }
+                        Ok(())
+                    },
+                )
+        })
+    }
+}

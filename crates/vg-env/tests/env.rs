@@ -1,0 +1,185 @@
+//! Behaviour of the grasp environment and the pool (issue 3).
+
+use rand::{RngExt, SeedableRng};
+use vg_env::{ACT_DIM, EnvConfig, EnvPool, GraspEnv, OBS_DIM, ObjectKind};
+use vg_filter::Motion;
+use vg_filter::synth::{GraspKind, keyframed};
+use vg_hand::HandSpec;
+
+fn reference() -> Motion {
+    keyframed(GraspKind::Sphere, 30.0, 2.0)
+}
+
+/// Joint-velocity targets that track the reference: a P controller on the next frame.
+fn tracking_action(env: &GraspEnv) -> [f64; ACT_DIM] {
+    let (sim, reference) = env.joint_angles().unwrap();
+    std::array::from_fn(|j| 8.0 * (reference[j] - sim[j]))
+}
+
+#[test]
+fn an_episode_has_the_documented_shape() {
+    let reference = reference();
+    let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &reference).unwrap();
+    assert_eq!(env.episode_steps(), 59);
+    let obs = *env.reset(Some(3));
+    assert!(obs.iter().all(|v| v.is_finite()));
+    assert_eq!(obs[195], 0.0, "phase starts at 0");
+    let lambda = obs[196];
+    assert!((0.5..=1.0).contains(&lambda));
+    let mut steps = 0;
+    let info = loop {
+        let s = env.step(&[1.0; ACT_DIM]).unwrap();
+        steps += 1;
+        assert!(s.obs.iter().all(|v| v.is_finite()));
+        if s.terminated || s.truncated {
+            assert!(s.truncated && !s.terminated, "the time limit truncates");
+            assert_eq!(s.obs[195], 1.0);
+            break s.info.episode.unwrap();
+        }
+    };
+    assert_eq!(steps, 59);
+    assert_eq!(info.length, 59);
+    assert!((0.0..=1.0).contains(&info.sim));
+    assert!(info.eta.value.is_finite());
+    assert!(
+        env.step(&[0.0; ACT_DIM]).is_err(),
+        "stepping a finished episode is an error"
+    );
+}
+
+#[test]
+fn nan_actions_are_errors() {
+    let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(0));
+    let mut a = [0.0; ACT_DIM];
+    a[7] = f64::NAN;
+    let e = env.step(&a).unwrap_err().to_string();
+    assert!(e.contains("index_dist_x") && e.contains("NaN"), "{e}");
+}
+
+#[test]
+fn tracking_the_reference_grasps_without_penetrating() {
+    let mut cfg = EnvConfig::default();
+    cfg.object.kinds = vec![ObjectKind::Sphere];
+    cfg.object.lambda_range = [0.75, 0.75];
+    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(1));
+    let mut sim_sum = 0.0;
+    let ep = loop {
+        let a = tracking_action(&env);
+        let s = env.step(&a).unwrap();
+        sim_sum += s.reward;
+        if s.truncated || s.terminated {
+            break s.info.episode.unwrap();
+        }
+    };
+    assert!(sim_sum > 0.0);
+    assert!(
+        ep.sim > 0.9,
+        "tracking the reference is similar to it: {}",
+        ep.sim
+    );
+    assert!(
+        ep.max_penetration_mm <= 1.0,
+        "penetration {} mm",
+        ep.max_penetration_mm
+    );
+    assert!(
+        ep.max_limit_violation_deg <= 1.0,
+        "limit violation {} deg",
+        ep.max_limit_violation_deg
+    );
+    let hold = env.hold_test(1.0).unwrap();
+    assert!(hold.displacement.is_finite());
+}
+
+fn run_pool(threads: usize) -> Vec<u32> {
+    let cfg = EnvConfig::default();
+    let mut pool = EnvPool::new(4, threads, &cfg, &HandSpec::default(), &reference()).unwrap();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+    let mut trace = Vec::new();
+    pool.reset(Some(5));
+    trace.extend(pool.obs.iter().map(|v| v.to_bits()));
+    let mut actions = vec![0.0f32; 4 * ACT_DIM];
+    for _ in 0..130 {
+        for a in actions.iter_mut() {
+            *a = rng.random_range(-4.0..4.0);
+        }
+        pool.step(&actions).unwrap();
+        trace.extend(pool.obs.iter().map(|v| v.to_bits()));
+        trace.extend(pool.rewards.iter().map(|v| v.to_bits()));
+        trace.extend(pool.truncated.iter().map(|&t| t as u32));
+    }
+    trace
+}
+
+#[test]
+fn pool_results_do_not_depend_on_threads() {
+    let one = run_pool(1);
+    let two = run_pool(2);
+    assert_eq!(one.len(), two.len());
+    assert!(one == two, "1 and 2 threads differ");
+    assert_eq!(run_pool(2), two, "same seed, same trajectories");
+}
+
+#[test]
+fn random_actions_never_give_nan() {
+    // 25,000 control steps = 100,000 physics steps at 4 substeps
+    let cfg = EnvConfig::default();
+    let mut pool = EnvPool::new(8, 2, &cfg, &HandSpec::default(), &reference()).unwrap();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(99);
+    pool.reset(Some(1));
+    let mut actions = vec![0.0f32; 8 * ACT_DIM];
+    let mut blowups = 0;
+    for _ in 0..25_000 / 8 {
+        for a in actions.iter_mut() {
+            *a = rng.random_range(-4.0..4.0);
+        }
+        pool.step(&actions).unwrap();
+        assert!(pool.obs.iter().all(|v| v.is_finite()));
+        blowups += pool
+            .infos
+            .iter()
+            .filter(|i| i.episode.is_some_and(|e| e.blew_up))
+            .count();
+    }
+    assert_eq!(blowups, 0);
+}
+
+#[test]
+fn bad_configs_name_the_field() {
+    let r = reference();
+    let mut cfg = EnvConfig::default();
+    cfg.object.lambda_range = [0.0, 1.0];
+    let e = GraspEnv::new(cfg, HandSpec::default(), &r)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("lambda-range") && e.contains("> 0"), "{e}");
+    let mut cfg = EnvConfig::default();
+    cfg.object.lambda_range = [1.0, 0.5];
+    let e = GraspEnv::new(cfg, HandSpec::default(), &r)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("above max"), "{e}");
+    assert!(
+        "torus"
+            .parse::<ObjectKind>()
+            .unwrap_err()
+            .to_string()
+            .contains("unknown object")
+    );
+    let mut cfg = EnvConfig::default();
+    cfg.control_hz = -1.0;
+    assert!(
+        GraspEnv::new(cfg, HandSpec::default(), &r)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("control-hz")
+    );
+    let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &r).unwrap();
+    assert!(env.set_object(ObjectKind::Cube, -0.3).is_err());
+    let _ = OBS_DIM;
+}

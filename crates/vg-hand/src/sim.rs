@@ -1,0 +1,729 @@
+//! The simulated hand (the paper's "white" agent hand) in rapier3d.
+//!
+//! # Layout in rapier
+//!
+//! - The palm is a **fixed** body with a cuboid collider.
+//! - Each finger is its own multibody, rooted on its own fixed, collider-less **anchor** body at
+//!   the knuckle (five 5-link chains step about twice as fast as one 25-link multibody):
+//!   `anchor -> revolute X (prox_x) -> knuckle body -> revolute Z (prox_z) -> proximal ->
+//!   revolute X (mid_x) -> middle -> revolute X (dist_x) -> distal`. The tiny knuckle body
+//!   exists because a multibody joint with two free rotations is not implemented in rapier 0.36
+//!   (`todo!()`).
+//! - Phalanges carry capsule colliders (joint to joint) that hold their mass; each distal
+//!   phalanx also carries a massless fingertip ball.
+//! - Every hand collider is in [`groups::HAND`] and only meets [`groups::OBJECT`] and
+//!   [`groups::SCENE`]: the hand never collides with itself (overlapping palm and phalanx
+//!   colliders would otherwise give NaN).
+//! - Every joint has a limit (from the spec) and a force-based motor
+//!   ([`rapier3d::prelude::MotorModel::ForceBased`]: the default acceleration-based model scales
+//!   with the tiny link inertia).
+//!
+//! Body frames are the kinematic model's link frames ([`crate::kinematics`]), so
+//! [`Hand::link_poses`] and [`crate::kinematics::Kinematics::forward`] agree for equal angles.
+//!
+//! # Sharing the world
+//!
+//! [`HandSim`] owns a [`PhysicsWorld`]; callers add their objects to
+//! [`HandSim::world_mut`] with [`groups::object`] collision groups and step everything with
+//! [`HandSim::step`]. [`HandBuilder::insert`] puts a [`Hand`] into a world owned by someone else.
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::{
+    ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis,
+    MassProperties, MotorModel, MultibodyJointHandle, PhysicsWorld, Pose, RigidBody,
+    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
+};
+use serde::{Deserialize, Serialize};
+use vg_filter::{FINGERS, NUM_JOINTS};
+
+use crate::kinematics::{Kinematics, LinkVelocity, finger_chain};
+use crate::{HandError, HandSpec, MotorSpec, NUM_LINKS};
+
+/// Mass of the tiny body between the two knuckle revolutes, kg (it has no collider).
+pub const KNUCKLE_BODY_MASS: f64 = 1e-3;
+
+/// Collision groups: the hand meets objects and the scene, never itself.
+pub mod groups {
+    use rapier3d::prelude::{Group, InteractionGroups, InteractionTestMode};
+
+    /// Membership of every hand collider.
+    pub const HAND: Group = Group::GROUP_1;
+    /// Membership for grasped objects.
+    pub const OBJECT: Group = Group::GROUP_2;
+    /// Membership for static scenery (a floor, a table).
+    pub const SCENE: Group = Group::GROUP_3;
+
+    /// Groups of the hand's colliders: in [`HAND`], meeting [`OBJECT`] and [`SCENE`].
+    pub const fn hand() -> InteractionGroups {
+        InteractionGroups::new(HAND, OBJECT.union(SCENE), InteractionTestMode::And)
+    }
+
+    /// Groups for an object collider: in [`OBJECT`], meeting the hand, objects and the scene.
+    pub const fn object() -> InteractionGroups {
+        InteractionGroups::new(
+            OBJECT,
+            HAND.union(OBJECT).union(SCENE),
+            InteractionTestMode::And,
+        )
+    }
+
+    /// Groups for a scene collider: in [`SCENE`], meeting the hand and objects.
+    pub const fn scene() -> InteractionGroups {
+        InteractionGroups::new(SCENE, HAND.union(OBJECT), InteractionTestMode::And)
+    }
+}
+
+/// World settings for a [`HandSim`]: the time step and the solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub struct SimConfig {
+    /// Physics time step, s. Default `1/120`.
+    pub dt: f64,
+    /// Rapier solver iterations per step. Default `2` (held a sphere at `dt = 1/120` in the
+    /// prototype; 1 blew up).
+    pub solver_iterations: usize,
+    /// Distance at which rapier starts predictive contacts, m. Default `0.002` (rapier's 2 cm
+    /// default is too large at hand scale).
+    pub prediction_distance: f64,
+    /// Gravity in the world frame, m/s². Default `[0, 0, -9.81]` (Z up).
+    pub gravity: [f64; 3],
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            dt: 1.0 / 120.0,
+            solver_iterations: 2,
+            prediction_distance: 0.002,
+            gravity: [0.0, 0.0, -9.81],
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks the fields; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), HandError> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(HandError::invalid(
+                "dt",
+                format!("must be positive, got {}", self.dt),
+            ));
+        }
+        if self.solver_iterations == 0 {
+            return Err(HandError::invalid(
+                "solver-iterations",
+                "must be at least 1, got 0",
+            ));
+        }
+        if !(self.prediction_distance.is_finite() && self.prediction_distance >= 0.0) {
+            return Err(HandError::invalid(
+                "prediction-distance",
+                format!("must be non-negative, got {}", self.prediction_distance),
+            ));
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(HandError::invalid(
+                "gravity",
+                format!("must be finite, got {:?}", self.gravity),
+            ));
+        }
+        Ok(())
+    }
+
+    /// An empty rapier world with these settings.
+    pub fn world(&self) -> Result<PhysicsWorld, HandError> {
+        self.validate()?;
+        let mut world = PhysicsWorld::new();
+        self.apply(&mut world);
+        Ok(world)
+    }
+
+    /// Sets `world`'s gravity and integration parameters to these settings.
+    pub fn apply(&self, world: &mut PhysicsWorld) {
+        world.gravity = vec3(&Vector3::from(self.gravity));
+        let p = &mut world.integration_parameters;
+        p.dt = self.dt as f32;
+        p.num_solver_iterations = self.solver_iterations;
+        // normalized_* values are multiplied by length_unit (1 m).
+        p.normalized_prediction_distance = self.prediction_distance as f32;
+    }
+}
+
+/// Builds a hand: `HandBuilder::new(spec).palm_pose(pose).build()`.
+///
+/// ```
+/// use vg_hand::{HandBuilder, HandSpec};
+/// let mut sim = HandBuilder::new(HandSpec::default()).build()?;
+/// sim.set_joint_velocity_targets(&[1.0; 20]);
+/// sim.step();
+/// assert!(sim.joint_angles().iter().all(|a| a.is_finite()));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct HandBuilder {
+    spec: HandSpec,
+    palm_pose: Isometry3<f64>,
+    config: SimConfig,
+}
+
+impl HandBuilder {
+    /// A builder for `spec`, palm at the world origin, default [`SimConfig`].
+    pub fn new(spec: HandSpec) -> Self {
+        HandBuilder {
+            spec,
+            palm_pose: Isometry3::identity(),
+            config: SimConfig::default(),
+        }
+    }
+
+    /// Where the palm frame sits in the world (m). Default: the identity (palm facing `+Z`).
+    pub fn palm_pose(mut self, pose: Isometry3<f64>) -> Self {
+        self.palm_pose = pose;
+        self
+    }
+
+    /// World settings used by [`HandBuilder::build`] (ignored by [`HandBuilder::insert`]).
+    pub fn config(mut self, config: SimConfig) -> Self {
+        self.config = config;
+        self
+    }
+
+    /// A new world with these settings, holding the hand at rest (all angles zero).
+    pub fn build(self) -> Result<HandSim, HandError> {
+        let mut world = self.config.world()?;
+        let hand = self.insert(&mut world)?;
+        Ok(HandSim { world, hand })
+    }
+
+    /// Inserts the hand into an existing `world` (whose settings are left alone) and returns
+    /// its handles.
+    pub fn insert(self, world: &mut PhysicsWorld) -> Result<Hand, HandError> {
+        let kin = Kinematics::new(&self.spec)?;
+        let spec = self.spec;
+        let palm_pose = self.palm_pose;
+        let groups = groups::hand();
+        let friction = spec.friction as f32;
+
+        let [hx, hy, hz] = spec.palm.half_extents.map(|h| h as f32);
+        let palm = world.insert_body(RigidBodyBuilder::fixed().pose(pose(&palm_pose)));
+        let palm_collider = world.insert_collider(
+            ColliderBuilder::cuboid(hx, hy, hz)
+                .mass(spec.palm.mass as f32)
+                .friction(friction)
+                .collision_groups(groups),
+            Some(palm),
+        );
+        let mut colliders = vec![palm_collider];
+
+        let limits = spec.joint_limits_rad();
+        let mut anchors = Vec::with_capacity(5);
+        let mut links = Vec::with_capacity(NUM_LINKS);
+        let mut joints = Vec::with_capacity(NUM_JOINTS);
+        let mut tips = Vec::with_capacity(5);
+        for (f, finger) in FINGERS.into_iter().enumerate() {
+            let fs = spec.finger(finger);
+            let base = palm_pose * kin.base_frames()[f];
+            let lengths = kin.lengths()[f];
+            let chain = finger_chain(&base, &lengths, &[0.0; 4]);
+            let anchor = world.insert_body(RigidBodyBuilder::fixed().pose(pose(&base)));
+            let dynamic = |at: &Isometry3<f64>| {
+                RigidBodyBuilder::dynamic()
+                    .pose(pose(at))
+                    .can_sleep(false)
+                    .linear_damping(0.0)
+                    .angular_damping(0.0)
+            };
+            let knuckle = world.insert_body(dynamic(&chain.knuckle).additional_mass_properties(
+                MassProperties::new(Vector::ZERO, KNUCKLE_BODY_MASS as f32, Vector::splat(1e-8)),
+            ));
+            let mut bodies = [knuckle; 3];
+            for p in 0..3 {
+                let body = world.insert_body(dynamic(&chain.phalanges[p]));
+                let (l, r) = (lengths[p] as f32, fs.radii[p] as f32);
+                colliders.push(
+                    world.insert_collider(
+                        ColliderBuilder::capsule_from_endpoints(
+                            Vector::ZERO,
+                            Vector::new(0.0, l, 0.0),
+                            r,
+                        )
+                        .mass(spec.phalanx_mass as f32)
+                        .friction(friction)
+                        .collision_groups(groups),
+                        Some(body),
+                    ),
+                );
+                bodies[p] = body;
+            }
+            let tip = world.insert_collider(
+                ColliderBuilder::ball(spec.tip_radius as f32)
+                    .translation(Vector::new(0.0, lengths[2] as f32, 0.0))
+                    .density(0.0)
+                    .friction(friction)
+                    .collision_groups(groups),
+                Some(bodies[2]),
+            );
+            colliders.push(tip);
+
+            // X -> Z: the joint frame that turns the prox_z revolute's free axis (joint X) onto
+            // the bone's Z.
+            let x_to_z = Rotation::from_rotation_y(-std::f32::consts::FRAC_PI_2);
+            let l = |p: usize| Vector::new(0.0, lengths[p] as f32, 0.0);
+            let frames = [
+                (anchor, knuckle, Pose::IDENTITY),
+                (knuckle, bodies[0], Pose::from_rotation(x_to_z)),
+                (bodies[0], bodies[1], Pose::from_translation(l(0))),
+                (bodies[1], bodies[2], Pose::from_translation(l(1))),
+            ];
+            for (k, (parent, child, frame1)) in frames.into_iter().enumerate() {
+                let frame2 = Pose::from_rotation(frame1.rotation);
+                let joint = revolute(frame1, frame2, limits[4 * f + k], &spec.motor);
+                let handle = world
+                    .multibody_joints
+                    .insert(parent, child, joint, true)
+                    .ok_or_else(|| {
+                        HandError::Build(format!(
+                            "rapier refused joint {}",
+                            vg_filter::JOINT_NAMES[4 * f + k]
+                        ))
+                    })?;
+                joints.push(handle);
+            }
+            anchors.push(anchor);
+            links.extend(bodies);
+            tips.push(tip);
+        }
+
+        let hand = Hand {
+            spec,
+            kin,
+            palm_pose,
+            palm,
+            palm_collider,
+            anchors: anchors.try_into().expect("5 anchors"),
+            links: links.try_into().expect("15 links"),
+            joints: joints.try_into().expect("20 joints"),
+            tips: tips.try_into().expect("5 tips"),
+            colliders,
+            limits,
+        };
+        hand.set_passive_properties(world)?;
+        Ok(hand)
+    }
+}
+
+fn revolute(frame1: Pose, frame2: Pose, limits: [f64; 2], motor: &MotorSpec) -> GenericJoint {
+    GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+        .local_frame1(frame1)
+        .local_frame2(frame2)
+        .contacts_enabled(false)
+        .limits(JointAxis::AngX, [limits[0] as f32, limits[1] as f32])
+        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+        .motor_velocity(JointAxis::AngX, 0.0, motor.velocity_gain as f32)
+        .motor_max_force(JointAxis::AngX, motor.max_force as f32)
+        .build()
+}
+
+/// The handles of a hand inside a [`PhysicsWorld`], and what it needs to read and drive it.
+///
+/// Every method takes the world the hand was inserted into. Angles are radians and angular
+/// rates rad/s, in [`vg_filter::JOINT_NAMES`] order; poses and velocities are in the palm frame.
+#[derive(Debug, Clone)]
+pub struct Hand {
+    spec: HandSpec,
+    kin: Kinematics,
+    palm_pose: Isometry3<f64>,
+    palm: RigidBodyHandle,
+    palm_collider: ColliderHandle,
+    anchors: [RigidBodyHandle; 5],
+    links: [RigidBodyHandle; NUM_LINKS],
+    joints: [MultibodyJointHandle; NUM_JOINTS],
+    tips: [ColliderHandle; 5],
+    colliders: Vec<ColliderHandle>,
+    limits: [[f64; 2]; NUM_JOINTS],
+}
+
+impl Hand {
+    /// The spec the hand was built from.
+    pub fn spec(&self) -> &HandSpec {
+        &self.spec
+    }
+
+    /// The kinematic model of the same spec.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// The palm frame in the world, m.
+    pub fn palm_pose(&self) -> Isometry3<f64> {
+        self.palm_pose
+    }
+
+    /// The palm's (fixed) body.
+    pub fn palm_body(&self) -> RigidBodyHandle {
+        self.palm
+    }
+
+    /// The palm's collider.
+    pub fn palm_collider(&self) -> ColliderHandle {
+        self.palm_collider
+    }
+
+    /// The fixed anchor bodies at the knuckles, thumb first.
+    pub fn anchor_bodies(&self) -> &[RigidBodyHandle; 5] {
+        &self.anchors
+    }
+
+    /// The 15 phalanx bodies in [`crate::LINK_NAMES`] order.
+    pub fn link_bodies(&self) -> &[RigidBodyHandle; NUM_LINKS] {
+        &self.links
+    }
+
+    /// The 20 multibody joints in [`vg_filter::JOINT_NAMES`] order.
+    pub fn joint_handles(&self) -> &[MultibodyJointHandle; NUM_JOINTS] {
+        &self.joints
+    }
+
+    /// The fingertip ball colliders, thumb first.
+    pub fn tip_colliders(&self) -> &[ColliderHandle; 5] {
+        &self.tips
+    }
+
+    /// Every hand collider: the palm, then per finger three capsules and the tip ball.
+    pub fn colliders(&self) -> &[ColliderHandle] {
+        &self.colliders
+    }
+
+    /// The joint limits, `[min, max]` radians.
+    pub fn joint_limits(&self) -> &[[f64; 2]; NUM_JOINTS] {
+        &self.limits
+    }
+
+    fn set_passive_properties(&self, world: &mut PhysicsWorld) -> Result<(), HandError> {
+        let m = &self.spec.motor;
+        for f in 0..5 {
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(self.joints[4 * f])
+                .ok_or_else(|| HandError::Build("finger multibody missing".into()))?;
+            // Fix the root now (rapier would at the first step): the anchor is fixed, so the chain
+            // has exactly its four revolute DOFs from here on.
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+            mb.set_self_contacts_enabled(false);
+            mb.damping_mut().fill(m.joint_damping as f32);
+            mb.armature_mut().fill(m.armature as f32);
+        }
+        Ok(())
+    }
+
+    fn with_joint<R>(
+        &self,
+        world: &mut PhysicsWorld,
+        j: usize,
+        f: impl FnOnce(&mut GenericJoint) -> R,
+    ) -> R {
+        let (mb, id) = world
+            .multibody_joints
+            .get_mut(self.joints[j])
+            .expect("hand joints live in the world the hand was inserted into");
+        f(&mut mb.link_mut(id).expect("joint link").joint.data)
+    }
+
+    /// Drives every joint toward a velocity, rad/s, clamped to `±motor.max-velocity`. The motor
+    /// torque is `velocity-gain * (target - velocity)`, at most `max-force`.
+    pub fn set_joint_velocity_targets(
+        &self,
+        world: &mut PhysicsWorld,
+        targets: &[f64; NUM_JOINTS],
+    ) {
+        let m = &self.spec.motor;
+        for (j, &t) in targets.iter().enumerate() {
+            let t = if t.is_nan() {
+                0.0
+            } else {
+                t.clamp(-m.max_velocity, m.max_velocity)
+            };
+            self.with_joint(world, j, |joint| {
+                joint.set_motor_velocity(JointAxis::AngX, t as f32, m.velocity_gain as f32);
+            });
+        }
+    }
+
+    /// Drives every joint toward an angle, radians, clamped into its limits: the stiff
+    /// "hold this pose" mode (`position-stiffness`, `position-damping`, at most `max-force`).
+    pub fn set_joint_position_targets(
+        &self,
+        world: &mut PhysicsWorld,
+        targets: &[f64; NUM_JOINTS],
+    ) {
+        let m = &self.spec.motor;
+        for (j, &t) in targets.iter().enumerate() {
+            let [lo, hi] = self.limits[j];
+            let t = if t.is_nan() { 0.0 } else { t.clamp(lo, hi) };
+            self.with_joint(world, j, |joint| {
+                joint.set_motor_position(
+                    JointAxis::AngX,
+                    t as f32,
+                    m.position_stiffness as f32,
+                    m.position_damping as f32,
+                );
+            });
+        }
+    }
+
+    /// Places the hand at `angles` (radians, clamped into the limits) with zero velocity, as a
+    /// reset does: no time passes and nothing is simulated.
+    pub fn set_joint_angles(&self, world: &mut PhysicsWorld, angles: &[f64; NUM_JOINTS]) {
+        let current = self.joint_angles(world);
+        for f in 0..5 {
+            let dofs: [usize; 4] = std::array::from_fn(|k| {
+                let (mb, id) = world
+                    .multibody_joints
+                    .get(self.joints[4 * f + k])
+                    .expect("hand joint");
+                mb.link(id).expect("joint link").assembly_id()
+            });
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(self.joints[4 * f])
+                .expect("hand joints live in the world the hand was inserted into");
+            let mut disp = vec![0.0f32; mb.ndofs()];
+            for (k, &dof) in dofs.iter().enumerate() {
+                let j = 4 * f + k;
+                let [lo, hi] = self.limits[j];
+                let target = if angles[j].is_nan() {
+                    0.0
+                } else {
+                    angles[j].clamp(lo, hi)
+                };
+                disp[dof] = (target - current[j]) as f32;
+            }
+            mb.apply_displacements(&disp);
+            mb.generalized_velocity_mut().fill(0.0);
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+        }
+        for &b in &self.links {
+            if let Some(rb) = world.bodies.get_mut(b) {
+                rb.set_linvel(Vector::ZERO, true);
+                rb.set_angvel(Vector::ZERO, true);
+            }
+        }
+    }
+
+    /// The 20 joint angles, radians.
+    pub fn joint_angles(&self, world: &PhysicsWorld) -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|j| {
+            let (mb, id) = world
+                .multibody_joints
+                .get(self.joints[j])
+                .expect("hand joint");
+            // coords: 3 linear then 3 angular; the revolutes turn about their joint X.
+            f64::from(mb.link(id).expect("joint link").joint().coords()[3])
+        })
+    }
+
+    /// The 20 joint angular velocities, rad/s.
+    pub fn joint_velocities(&self, world: &PhysicsWorld) -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|j| {
+            let (mb, id) = world
+                .multibody_joints
+                .get(self.joints[j])
+                .expect("hand joint");
+            f64::from(mb.joint_velocity(mb.link(id).expect("joint link"))[0])
+        })
+    }
+
+    /// The 15 phalanx frames in the palm frame (origin at the phalanx's joint), m.
+    pub fn link_poses(&self, world: &PhysicsWorld) -> [Isometry3<f64>; NUM_LINKS] {
+        let inv = self.palm_pose.inverse();
+        self.links
+            .map(|b| inv * isometry(world.bodies[b].position()))
+    }
+
+    /// The 15 link velocities in the palm frame: the velocity of each phalanx frame's origin
+    /// (m/s) and its angular velocity (rad/s). The palm is fixed, so these are world velocities
+    /// rotated into the palm frame.
+    pub fn link_velocities(&self, world: &PhysicsWorld) -> [LinkVelocity; NUM_LINKS] {
+        let inv = self.palm_pose.rotation.inverse();
+        self.links.map(|b| {
+            let rb = &world.bodies[b];
+            let origin = rb.position().translation;
+            LinkVelocity {
+                linear: inv * vector3(rb.velocity_at_point(origin)),
+                angular: inv * vector3(rb.angvel()),
+            }
+        })
+    }
+
+    /// The five fingertips (the far end of each distal phalanx) in the palm frame, m.
+    pub fn fingertips(&self, world: &PhysicsWorld) -> [Point3<f64>; 5] {
+        let inv = self.palm_pose.inverse();
+        self.fingertips_world(world).map(|p| inv * p)
+    }
+
+    /// The five fingertips in the world frame, m.
+    pub fn fingertips_world(&self, world: &PhysicsWorld) -> [Point3<f64>; 5] {
+        std::array::from_fn(|f| {
+            let l = self.kin.lengths()[f][2];
+            isometry(world.bodies[self.links[3 * f + 2]].position()) * Point3::new(0.0, l, 0.0)
+        })
+    }
+
+    /// True when every hand body's pose and velocity is finite.
+    pub fn is_finite(&self, world: &PhysicsWorld) -> bool {
+        self.links.iter().all(|&b| {
+            let rb = &world.bodies[b];
+            rb.position().is_finite() && rb.linvel().is_finite() && rb.angvel().is_finite()
+        })
+    }
+}
+
+/// A hand in a world of its own; add objects through [`HandSim::world_mut`].
+///
+/// ```
+/// use vg_hand::rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
+/// use vg_hand::{HandBuilder, HandSpec};
+/// let mut sim = HandBuilder::new(HandSpec::default()).build()?;
+/// // a floor 5 cm under the palm (world Z up; the palm faces +Z by default)
+/// sim.insert_scene(ColliderBuilder::cuboid(1.0, 1.0, 0.01).translation(Vector::new(0.0, 0.0, -0.06)));
+/// // a 3.5 cm ball, 0.1 kg, resting on the palm
+/// let (ball, _) = sim.insert_object(
+///     RigidBodyBuilder::dynamic().translation(Vector::new(0.0, 0.0, 0.046)),
+///     ColliderBuilder::ball(0.035).mass(0.1).friction(1.0),
+/// );
+/// for _ in 0..120 {
+///     sim.step();
+/// }
+/// let z = sim.world().bodies[ball].translation().z;
+/// assert!((z - 0.045).abs() < 0.005, "the ball rests on the palm: z = {z}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct HandSim {
+    world: PhysicsWorld,
+    hand: Hand,
+}
+
+impl HandSim {
+    /// The world.
+    pub fn world(&self) -> &PhysicsWorld {
+        &self.world
+    }
+
+    /// The world, to add or move objects (give their colliders [`groups::object`]).
+    pub fn world_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.world
+    }
+
+    /// The hand's handles.
+    pub fn hand(&self) -> &Hand {
+        &self.hand
+    }
+
+    /// The world and the hand at once, for code that drives the hand while holding the world.
+    pub fn split_mut(&mut self) -> (&mut PhysicsWorld, &Hand) {
+        (&mut self.world, &self.hand)
+    }
+
+    /// Inserts a body with one collider as an object the hand can grasp: the collider gets
+    /// [`groups::object`] (it meets the hand, other objects and the scene).
+    pub fn insert_object(
+        &mut self,
+        body: impl Into<RigidBody>,
+        collider: ColliderBuilder,
+    ) -> (RigidBodyHandle, ColliderHandle) {
+        let body = self.world.insert_body(body);
+        let collider = self
+            .world
+            .insert_collider(collider.collision_groups(groups::object()), Some(body));
+        (body, collider)
+    }
+
+    /// Inserts a fixed scenery collider (a floor, a table) with [`groups::scene`], at its
+    /// builder's world pose.
+    pub fn insert_scene(&mut self, collider: ColliderBuilder) -> ColliderHandle {
+        self.world
+            .insert_collider(collider.collision_groups(groups::scene()), None)
+    }
+
+    /// Advances the world by one time step (`SimConfig::dt`).
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+
+    /// See [`Hand::set_joint_velocity_targets`] (rad/s).
+    pub fn set_joint_velocity_targets(&mut self, targets: &[f64; NUM_JOINTS]) -> &mut Self {
+        self.hand
+            .set_joint_velocity_targets(&mut self.world, targets);
+        self
+    }
+
+    /// See [`Hand::set_joint_position_targets`] (radians).
+    pub fn set_joint_position_targets(&mut self, targets: &[f64; NUM_JOINTS]) -> &mut Self {
+        self.hand
+            .set_joint_position_targets(&mut self.world, targets);
+        self
+    }
+
+    /// See [`Hand::set_joint_angles`] (radians).
+    pub fn set_joint_angles(&mut self, angles: &[f64; NUM_JOINTS]) -> &mut Self {
+        self.hand.set_joint_angles(&mut self.world, angles);
+        self
+    }
+
+    /// See [`Hand::joint_angles`] (radians).
+    pub fn joint_angles(&self) -> [f64; NUM_JOINTS] {
+        self.hand.joint_angles(&self.world)
+    }
+
+    /// See [`Hand::joint_velocities`] (rad/s).
+    pub fn joint_velocities(&self) -> [f64; NUM_JOINTS] {
+        self.hand.joint_velocities(&self.world)
+    }
+
+    /// See [`Hand::link_poses`] (palm frame, m).
+    pub fn link_poses(&self) -> [Isometry3<f64>; NUM_LINKS] {
+        self.hand.link_poses(&self.world)
+    }
+
+    /// See [`Hand::link_velocities`] (palm frame, m/s and rad/s).
+    pub fn link_velocities(&self) -> [LinkVelocity; NUM_LINKS] {
+        self.hand.link_velocities(&self.world)
+    }
+
+    /// See [`Hand::fingertips`] (palm frame, m).
+    pub fn fingertips(&self) -> [Point3<f64>; 5] {
+        self.hand.fingertips(&self.world)
+    }
+
+    /// See [`Hand::is_finite`].
+    pub fn is_finite(&self) -> bool {
+        self.hand.is_finite(&self.world)
+    }
+}
+
+fn vec3(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn vector3(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x.into(), v.y.into(), v.z.into())
+}
+
+/// A nalgebra f64 isometry as a rapier (f32) pose.
+pub fn pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.quaternion();
+    let rot = Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize();
+    Pose::from_parts(vec3(&iso.translation.vector), rot)
+}
+
+/// A rapier (f32) pose as a nalgebra f64 isometry.
+pub fn isometry(p: &Pose) -> Isometry3<f64> {
+    let r = p.rotation;
+    let q = Quaternion::new(r.w.into(), r.x.into(), r.y.into(), r.z.into());
+    Isometry3::from_parts(
+        Translation3::from(vector3(p.translation)),
+        UnitQuaternion::from_quaternion(q),
+    )
+}
