@@ -1,5 +1,6 @@
 //! `vgrasp`: video of a human grasp → reference motion → physics hand.
 
+mod bench;
 mod fsutil;
 mod plot;
 mod pose;
@@ -28,10 +29,20 @@ struct Cli {
 enum Command {
     /// Video → per-frame 3D hand keypoints (MediaPipe Hands, offline).
     Pose(PoseArgs),
+    /// Benchmarks (`vgrasp bench physics`).
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Write a synthetic keyframed grasp with estimator-like noise (the bundled defaults).
     Synth(synth::SynthArgs),
     /// Video, keypoints, BVH or CSV → the reference motion (angles, filter, CMA-ES, limits).
     Reconstruct(Box<reconstruct::ReconstructArgs>),
+}
+
+/// What to benchmark.
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Physics steps/s of the hand on one core, and the env pool's control steps/s.
+    Physics(bench::PhysicsArgs),
 }
 
 /// Arguments of `vgrasp pose`.
@@ -102,6 +113,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Pose(args) => run_pose(&args, !cli.quiet),
         Command::Synth(args) => synth::run(&args),
+        Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
     };
     match result {

@@ -319,9 +319,7 @@ fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("{}: cannot read", p.display()))?;
             toml::from_str::<ReconstructConfig>(&text).map_err(|e| {
-                let line = e
-                    .span()
-                    .map(|s| vg_filter::error::line_of(&text, s.start));
+                let line = e.span().map(|s| vg_filter::error::line_of(&text, s.start));
                 anyhow::anyhow!(
                     "{}: line {}: {}",
                     p.display(),

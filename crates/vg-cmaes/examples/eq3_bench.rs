@@ -3,14 +3,17 @@
 //! ```text
 //! cargo run --release -p vg-cmaes --example eq3_bench -- \
 //!     [PATH/angles_filtered.json] [--windows 16 | --frames 8] [--budget 20000] \
-//!     [--covariance separable|full] [--sigma 0.3] [--w 1] [--chi 7] [--seed 1] \
-//!     [--bound transform|reflect] [--popsize N] [--optimum 5723.70] [--quiet]
+//!     [--covariance separable|full] [--step-size auto|csa|tpa] [--sigma 0.3] [--w 1] \
+//!     [--chi 7] [--seed 1] [--bound transform|reflect] [--popsize N] [--limit-frames N] \
+//!     [--optimum 5723.70] [--quiet]
 //! ```
 //!
 //! The input is `{"angles": [[f64; d]; n]}` in degrees (default:
-//! `/work/shared/bench/cmaes-eq3/angles_filtered.json`). Prints one line per window problem
-//! (unless `--quiet`), then the total wall time, evaluations, `E`, `E1`, `E2`, `E` of zero
-//! offsets and the gap to `--optimum` (the exact whole-sequence optimum for `w = 1`).
+//! `/work/shared/bench/cmaes-eq3/angles_filtered.json`); settings not given are those of
+//! [`TrajectoryConfig::default`] with seed 1, and `--limit-frames` keeps only the first frames.
+//! Prints one line per window problem (unless `--quiet`), then the total wall time,
+//! evaluations, `E`, `E1`, `E2`, `E` of zero offsets and the gap to `--optimum` (the exact
+//! whole-sequence optimum for `w = 1`).
 
 // An example's job is to print.
 #![allow(clippy::print_stdout, clippy::print_stderr)]
@@ -19,14 +22,20 @@ use std::time::Instant;
 
 use vg_cmaes::{BoundHandling, Covariance, StepSize, TrajectoryConfig, WindowSpec, optimize};
 
-fn value<T: std::str::FromStr>(args: &mut impl Iterator<Item = String>, flag: &str) -> Result<T, String> {
+fn value<T: std::str::FromStr>(
+    args: &mut impl Iterator<Item = String>,
+    flag: &str,
+) -> Result<T, String> {
     let v = args.next().ok_or_else(|| format!("{flag} needs a value"))?;
     v.parse().map_err(|_| format!("bad value for {flag}: {v}"))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut path = String::from("/work/shared/bench/cmaes-eq3/angles_filtered.json");
-    let mut cfg = TrajectoryConfig { seed: 1, ..TrajectoryConfig::default() };
+    let mut cfg = TrajectoryConfig {
+        seed: 1,
+        ..TrajectoryConfig::default()
+    };
     let mut optimum = 5723.70;
     let mut quiet = false;
     let mut limit: Option<usize> = None;
@@ -91,8 +100,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !quiet {
             println!(
                 "[{:3}] frames {:4}..{:4} dims {:4} lambda {:2} evals {:6} wall {:6.3}s E {:9.3} -> {:9.3} sigma {:.3e} {:?} {}",
-                p.index, p.frames.start, p.frames.end, p.dims, p.popsize, p.evals, p.wall_secs,
-                p.e_init, p.e_final, p.sigma_final, p.picked, p.stop
+                p.index,
+                p.frames.start,
+                p.frames.end,
+                p.dims,
+                p.popsize,
+                p.evals,
+                p.wall_secs,
+                p.e_init,
+                p.e_final,
+                p.sigma_final,
+                p.picked,
+                p.stop
             );
         }
     })?;

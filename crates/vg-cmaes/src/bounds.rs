@@ -23,18 +23,33 @@ impl Coord {
         // pycma: al = min((u - l) / 2, (1 + |l|) / 20), au = min((u - l) / 2, (1 + |u|) / 20);
         // with one side infinite, (u - l) / 2 is infinite and the second term is taken.
         let half = (hi - lo) / 2.0;
-        let al = if lo.is_finite() { half.min((1.0 + lo.abs()) / 20.0) } else { 0.0 };
-        let au = if hi.is_finite() { half.min((1.0 + hi.abs()) / 20.0) } else { 0.0 };
-        Self { lo, hi, al, au, id_lo: lo + al, id_hi: hi - au }
+        let al = if lo.is_finite() {
+            half.min((1.0 + lo.abs()) / 20.0)
+        } else {
+            0.0
+        };
+        let au = if hi.is_finite() {
+            half.min((1.0 + hi.abs()) / 20.0)
+        } else {
+            0.0
+        };
+        Self {
+            lo,
+            hi,
+            al,
+            au,
+            id_lo: lo + al,
+            id_hi: hi - au,
+        }
     }
 
     fn is_free(&self) -> bool {
         !self.lo.is_finite() && !self.hi.is_finite()
     }
 
-    /// pycma's `_shift_or_mirror_into_invertible_i`: map `x` into `[lo - al, hi + au]`
+    /// pycma's `_shift_or_mirror_fold_into_invertible_i`: map `x` into `[lo - al, hi + au]`
     /// without changing `transform(x)`.
-    fn into_invertible(&self, mut x: f64) -> f64 {
+    fn fold_into_invertible(&self, mut x: f64) -> f64 {
         let (lo, hi, al, au) = (self.lo, self.hi, self.al, self.au);
         if lo.is_finite() && hi.is_finite() {
             let width = hi - lo;
@@ -70,7 +85,7 @@ impl Coord {
         if self.lo == self.hi {
             return self.lo;
         }
-        let x = self.into_invertible(x);
+        let x = self.fold_into_invertible(x);
         let y = if self.lo.is_finite() && x < self.lo + self.al {
             self.lo + (x - (self.lo - self.al)).powi(2) / (4.0 * self.al)
         } else if self.hi.is_finite() && x > self.hi - self.au {
@@ -140,7 +155,11 @@ fn expand(bound: Option<&Bound>, n: usize, side: BoundSide) -> Result<Vec<f64>, 
         Some(Bound::Scalar(v)) => vec![*v; n],
         Some(Bound::PerCoordinate(v)) if v.len() == n => v.clone(),
         Some(Bound::PerCoordinate(v)) => {
-            return Err(CmaesError::BoundLength { side, expected: n, got: v.len() });
+            return Err(CmaesError::BoundLength {
+                side,
+                expected: n,
+                got: v.len(),
+            });
         }
     };
     for (index, &value) in values.iter().enumerate() {
@@ -167,7 +186,11 @@ impl BoxBounds {
         let mut coords = Vec::with_capacity(n);
         for (index, (&l, &u)) in lo.iter().zip(&hi).enumerate() {
             if l > u {
-                return Err(CmaesError::InvertedBounds { index, lower: l, upper: u });
+                return Err(CmaesError::InvertedBounds {
+                    index,
+                    lower: l,
+                    upper: u,
+                });
             }
             coords.push(Coord::new(l, u));
         }
@@ -181,7 +204,12 @@ impl BoxBounds {
     pub(crate) fn check_inside(&self, x: &[f64]) -> Result<(), CmaesError> {
         for (index, (c, &value)) in self.coords.iter().zip(x).enumerate() {
             if !(c.lo..=c.hi).contains(&value) {
-                return Err(CmaesError::X0OutOfBounds { index, value, lower: c.lo, upper: c.hi });
+                return Err(CmaesError::X0OutOfBounds {
+                    index,
+                    value,
+                    lower: c.lo,
+                    upper: c.hi,
+                });
             }
         }
         Ok(())
@@ -216,9 +244,14 @@ mod tests {
     use super::*;
 
     fn boxed(lo: f64, hi: f64, handling: BoundHandling) -> BoxBounds {
-        BoxBounds::new(Some(&Bound::Scalar(lo)), Some(&Bound::Scalar(hi)), 1, handling)
-            .unwrap()
-            .unwrap()
+        BoxBounds::new(
+            Some(&Bound::Scalar(lo)),
+            Some(&Bound::Scalar(hi)),
+            1,
+            handling,
+        )
+        .unwrap()
+        .unwrap()
     }
 
     #[test]
@@ -260,7 +293,9 @@ mod tests {
     #[test]
     fn one_sided_bounds() {
         for handling in [BoundHandling::Transform, BoundHandling::Reflect] {
-            let b = BoxBounds::new(Some(&Bound::Scalar(1.0)), None, 1, handling).unwrap().unwrap();
+            let b = BoxBounds::new(Some(&Bound::Scalar(1.0)), None, 1, handling)
+                .unwrap()
+                .unwrap();
             for g in [-100.0, -1.0, 0.99, 1.0, 3.0, 1e6] {
                 assert!(b.to_pheno(0, g) >= 1.0);
             }
@@ -270,13 +305,43 @@ mod tests {
 
     #[test]
     fn validation() {
-        let e = BoxBounds::new(Some(&Bound::Scalar(1.0)), Some(&Bound::Scalar(0.0)), 2, BoundHandling::Transform);
-        assert!(matches!(e, Err(CmaesError::InvertedBounds { index: 0, .. })));
-        let e = BoxBounds::new(Some(&Bound::PerCoordinate(vec![0.0])), None, 2, BoundHandling::Transform);
-        assert!(matches!(e, Err(CmaesError::BoundLength { expected: 2, got: 1, .. })));
-        let e = BoxBounds::new(Some(&Bound::Scalar(f64::NAN)), None, 2, BoundHandling::Transform);
+        let e = BoxBounds::new(
+            Some(&Bound::Scalar(1.0)),
+            Some(&Bound::Scalar(0.0)),
+            2,
+            BoundHandling::Transform,
+        );
+        assert!(matches!(
+            e,
+            Err(CmaesError::InvertedBounds { index: 0, .. })
+        ));
+        let e = BoxBounds::new(
+            Some(&Bound::PerCoordinate(vec![0.0])),
+            None,
+            2,
+            BoundHandling::Transform,
+        );
+        assert!(matches!(
+            e,
+            Err(CmaesError::BoundLength {
+                expected: 2,
+                got: 1,
+                ..
+            })
+        ));
+        let e = BoxBounds::new(
+            Some(&Bound::Scalar(f64::NAN)),
+            None,
+            2,
+            BoundHandling::Transform,
+        );
         assert!(matches!(e, Err(CmaesError::InvalidBound { .. })));
-        let none = BoxBounds::new(None, Some(&Bound::Scalar(f64::INFINITY)), 2, BoundHandling::Transform);
+        let none = BoxBounds::new(
+            None,
+            Some(&Bound::Scalar(f64::INFINITY)),
+            2,
+            BoundHandling::Transform,
+        );
         assert!(none.unwrap().is_none());
     }
 }

@@ -22,6 +22,8 @@ const TPA_C: f64 = 0.3;
 pub enum StopReason {
     /// The evaluation budget ([`CmaesConfig::max_evals`]) is spent.
     MaxEvals,
+    /// A fitness reached [`CmaesConfig::target`].
+    Target,
     /// The fitness range fell below [`CmaesConfig::tol_fun`].
     TolFun,
     /// The step size fell below [`CmaesConfig::tol_x`].
@@ -35,6 +37,7 @@ impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
             Self::MaxEvals => "max-evals",
+            Self::Target => "target",
             Self::TolFun => "tol-fun",
             Self::TolX => "tol-x",
             Self::ConditionCov => "condition-cov",
@@ -137,7 +140,11 @@ impl Params {
         let mu_eff = sum_pos * sum_pos / pos.iter().map(|w| w * w).sum::<f64>();
         let sum_neg: f64 = neg.iter().filter(|w| **w < 0.0).sum();
         let sum_neg_sq: f64 = neg.iter().filter(|w| **w < 0.0).map(|w| w * w).sum();
-        let mu_eff_neg = if sum_neg_sq > 0.0 { sum_neg * sum_neg / sum_neg_sq } else { 0.0 };
+        let mu_eff_neg = if sum_neg_sq > 0.0 {
+            sum_neg * sum_neg / sum_neg_sq
+        } else {
+            0.0
+        };
 
         let alpha_cov = 2.0;
         let mut c_1 = alpha_cov / ((nf + 1.3).powi(2) + mu_eff);
@@ -193,12 +200,44 @@ impl Params {
 #[derive(Clone, Debug)]
 enum Cov {
     /// Full `C`; `b` and `d` are refreshed every `eigen_interval` generations.
-    Full { c: DMatrix<f64>, b: DMatrix<f64>, d: Vec<f64>, last_eigen: u64 },
+    Full {
+        c: DMatrix<f64>,
+        b: DMatrix<f64>,
+        d: Vec<f64>,
+        last_eigen: u64,
+    },
     /// Diagonal `C = diag(c)`, `d = sqrt(c)`.
     Separable { c: Vec<f64>, d: Vec<f64> },
 }
 
 /// A CMA-ES run in ask/tell form.
+///
+/// Generation `g` samples `lambda` candidates (`n` coordinates each)
+///
+/// ```text
+/// z_k ~ N(0, I),   y_k = B diag(d) z_k,   x_k = T(m + sigma y_k),   k = 0..lambda
+/// ```
+///
+/// with `C = B diag(d)^2 B^T` (`B = I` in separable mode) and `T` the bound map of
+/// [`BoundHandling`](crate::BoundHandling) (the identity without bounds). After ranking,
+/// with `y_w = sum_{i<mu} w_i y_{i:lambda}` (Hansen 2016, Appendix A):
+///
+/// ```text
+/// m       <- m + sigma y_w
+/// p_sigma <- (1 - c_s) p_sigma + sqrt(c_s (2 - c_s) mu_eff) C^{-1/2} y_w
+/// p_c     <- (1 - c_c) p_c + h_sigma sqrt(c_c (2 - c_c) mu_eff) y_w
+/// C       <- (1 + c_1 delta(h_sigma) - c_1 - c_mu sum_i w_i) C + c_1 p_c p_c^T
+///            + c_mu sum_{i<lambda} w_i° y_{i:lambda} y_{i:lambda}^T
+/// sigma   <- sigma exp(min(1, (c_s / d_s) (||p_sigma|| / E||N(0, I)|| - 1)))      (CSA)
+/// ```
+///
+/// where `w_i° = w_i` for positive and `w_i n / ||z_{i:lambda}||^2` for negative weights
+/// (active CMA). The eigendecomposition of a full `C` is refreshed every
+/// `max(1, floor(1 / (10 n (c_1 + c_mu))))` generations. With [`StepSize::Tpa`], candidates
+/// 0 and 1 are mirrored along the last mean shift and `sigma` follows their rank difference
+/// instead of `p_sigma` (then `h_sigma = 1`).
+///
+/// No allocation happens per generation except the eigendecomposition of a full covariance.
 ///
 /// ```
 /// use vg_cmaes::{Cmaes, CmaesConfig};
@@ -222,14 +261,15 @@ pub struct Cmaes {
     params: Params,
     bounds: Option<BoxBounds>,
     max_evals: u64,
+    target: Option<f64>,
     tol_fun: f64,
     tol_x: f64,
     rng: Pcg64Mcg,
 
     /// Mean of the genotype distribution.
+    m_geno: Vec<f64>,
+    /// Phenotype of `m_geno`, inside the bounds (what [`Cmaes::mean`] returns).
     mean: Vec<f64>,
-    /// Phenotype of `mean` (what [`Cmaes::mean`] returns).
-    mean_pheno: Vec<f64>,
     sigma: f64,
     p_sigma: Vec<f64>,
     p_c: Vec<f64>,
@@ -289,13 +329,17 @@ impl Cmaes {
             return Err(CmaesError::InvalidMaxEvals);
         }
         for (name, value) in [("tol-fun", cfg.tol_fun), ("tol-x", cfg.tol_x)] {
-            if !(value >= 0.0) {
+            if value.is_nan() || value < 0.0 {
                 return Err(CmaesError::InvalidTolerance { name, value });
             }
         }
-        let bounds =
-            BoxBounds::new(cfg.lower.as_ref(), cfg.upper.as_ref(), n, cfg.bound_handling)?;
-        let mean = match &bounds {
+        let bounds = BoxBounds::new(
+            cfg.lower.as_ref(),
+            cfg.upper.as_ref(),
+            n,
+            cfg.bound_handling,
+        )?;
+        let m_geno = match &bounds {
             Some(b) => {
                 b.check_inside(x0)?;
                 (0..n).map(|i| b.to_geno(i, x0[i])).collect()
@@ -311,7 +355,10 @@ impl Cmaes {
                 d: vec![1.0; n],
                 last_eigen: 0,
             },
-            _ => Cov::Separable { c: vec![1.0; n], d: vec![1.0; n] },
+            _ => Cov::Separable {
+                c: vec![1.0; n],
+                d: vec![1.0; n],
+            },
         };
         let hist_len = params.hist_len;
         let mut es = Self {
@@ -320,11 +367,12 @@ impl Cmaes {
             params,
             bounds,
             max_evals,
+            target: cfg.target,
             tol_fun: cfg.tol_fun,
             tol_x: cfg.tol_x,
             rng: Pcg64Mcg::seed_from_u64(cfg.seed),
-            mean,
-            mean_pheno: vec![0.0; n],
+            m_geno,
+            mean: vec![0.0; n],
             sigma: cfg.sigma,
             p_sigma: vec![0.0; n],
             p_c: vec![0.0; n],
@@ -359,7 +407,10 @@ impl Cmaes {
             self.sample();
             self.asked = true;
         }
-        Population { data: &self.x, dim: self.n }
+        Population {
+            data: &self.x,
+            dim: self.n,
+        }
     }
 
     fn sample(&mut self) {
@@ -396,12 +447,12 @@ impl Cmaes {
         for (yk, xk) in y.zip(x) {
             match &self.bounds {
                 None => {
-                    for ((xi, mi), yi) in xk.iter_mut().zip(&self.mean).zip(yk) {
+                    for ((xi, mi), yi) in xk.iter_mut().zip(&self.m_geno).zip(yk) {
                         *xi = mi + sigma * yi;
                     }
                 }
                 Some(bounds) => {
-                    for (i, ((xi, mi), yi)) in xk.iter_mut().zip(&self.mean).zip(yk).enumerate() {
+                    for (i, ((xi, mi), yi)) in xk.iter_mut().zip(&self.m_geno).zip(yk).enumerate() {
                         *xi = bounds.to_pheno(i, mi + sigma * yi);
                     }
                 }
@@ -423,7 +474,12 @@ impl Cmaes {
             }
             Cov::Full { b, d, .. } => {
                 for (j, (t, dj)) in self.tmp.iter_mut().zip(d).enumerate() {
-                    let dot: f64 = b.column(j).iter().zip(&self.y_w).map(|(bij, yw)| bij * yw).sum();
+                    let dot: f64 = b
+                        .column(j)
+                        .iter()
+                        .zip(&self.y_w)
+                        .map(|(bij, yw)| bij * yw)
+                        .sum();
                     *t = dot / dj;
                 }
             }
@@ -440,22 +496,10 @@ impl Cmaes {
             y0[j] = scale * self.y_w[j];
             y1[j] = -y0[j];
         }
-        match &self.cov {
-            // z = C^{-1/2} y = B diag(d)^-1 B^T y: in the separable case elementwise.
-            Cov::Separable { .. } => {
-                for j in 0..n {
-                    z0[j] = scale * self.tmp[j];
-                    z1[j] = -z0[j];
-                }
-            }
-            // In the full case z is kept in the eigenbasis coordinates used by `sample`
-            // (y = B diag(d) z), i.e. z = diag(d)^-1 B^T y.
-            Cov::Full { .. } => {
-                for j in 0..n {
-                    z0[j] = scale * self.tmp[j];
-                    z1[j] = -z0[j];
-                }
-            }
+        // z such that y = B diag(d) z (in the separable case B = I): z = diag(d)^-1 B^T y.
+        for j in 0..n {
+            z0[j] = scale * self.tmp[j];
+            z1[j] = -z0[j];
         }
     }
 
@@ -474,7 +518,10 @@ impl Cmaes {
         }
         let (n, lambda) = (self.n, self.params.lambda);
         if fitness.len() != lambda {
-            return Err(CmaesError::FitnessLength { expected: lambda, got: fitness.len() });
+            return Err(CmaesError::FitnessLength {
+                expected: lambda,
+                got: fitness.len(),
+            });
         }
         if let Some(index) = fitness.iter().position(|f| f.is_nan()) {
             return Err(CmaesError::NanFitness { index });
@@ -487,11 +534,13 @@ impl Cmaes {
         for (i, o) in self.order.iter_mut().enumerate() {
             *o = i;
         }
-        self.order.sort_unstable_by(|&a, &b| fitness[a].total_cmp(&fitness[b]).then(a.cmp(&b)));
+        self.order
+            .sort_unstable_by(|&a, &b| fitness[a].total_cmp(&fitness[b]).then(a.cmp(&b)));
         let best = self.order[0];
         if fitness[best] < self.best_f {
             self.best_f = fitness[best];
-            self.best_x.copy_from_slice(&self.x[best * n..(best + 1) * n]);
+            self.best_x
+                .copy_from_slice(&self.x[best * n..(best + 1) * n]);
         }
         let hist_len = self.hist.len();
         self.hist[(self.generation as usize - 1) % hist_len] = fitness[best];
@@ -507,6 +556,7 @@ impl Cmaes {
             let damp = 0.7 + 2.0 * nf.ln() + 2.0 * ((lambda as f64 - nf).max(1.0)).ln();
             self.sigma *= (self.tpa_s / damp).exp();
         }
+        self.rescale_if_degenerate();
         self.update_mean_pheno();
         self.stop = self.check_stop(fitness);
         Ok(())
@@ -523,13 +573,18 @@ impl Cmaes {
         for (&k, &w) in self.order.iter().zip(&p.weights[..p.mu]) {
             let zk = &self.z[k * n..(k + 1) * n];
             let yk = &self.y[k * n..(k + 1) * n];
-            for ((zw, yw), (zi, yi)) in self.z_w.iter_mut().zip(self.y_w.iter_mut()).zip(zk.iter().zip(yk)) {
+            for ((zw, yw), (zi, yi)) in self
+                .z_w
+                .iter_mut()
+                .zip(self.y_w.iter_mut())
+                .zip(zk.iter().zip(yk))
+            {
                 *zw += w * zi;
                 *yw += w * yi;
             }
         }
         // m <- m + sigma y_w  (c_m = 1).
-        for (m, yw) in self.mean.iter_mut().zip(&self.y_w) {
+        for (m, yw) in self.m_geno.iter_mut().zip(&self.y_w) {
             *m += self.sigma * yw;
         }
 
@@ -557,7 +612,11 @@ impl Cmaes {
                 < (1.4 + 2.0 / (n as f64 + 1.0)) * p.chi_n;
 
         // p_c <- (1 - c_c) p_c + h_sigma sqrt(c_c (2 - c_c) mu_eff) y_w.
-        let cc_fac = if h_sigma { (c_c * (2.0 - c_c) * mu_eff).sqrt() } else { 0.0 };
+        let cc_fac = if h_sigma {
+            (c_c * (2.0 - c_c) * mu_eff).sqrt()
+        } else {
+            0.0
+        };
         for (pc, yw) in self.p_c.iter_mut().zip(&self.y_w) {
             *pc = (1.0 - c_c) * *pc + cc_fac * yw;
         }
@@ -594,7 +653,12 @@ impl Cmaes {
                     *di = ci.max(0.0).sqrt();
                 }
             }
-            Cov::Full { c, b, d, last_eigen } => {
+            Cov::Full {
+                c,
+                b,
+                d,
+                last_eigen,
+            } => {
                 // Column-major: column j is cs[j * n..(j + 1) * n]. Update the upper triangle
                 // (rows 0..=j of each column), then mirror, so C stays exactly symmetric.
                 let cs = c.as_mut_slice();
@@ -641,11 +705,39 @@ impl Cmaes {
         }
     }
 
+    /// `(sigma, C, p_c)` and `(sigma sqrt(s), C / s, p_c / sqrt(s))` describe the same search
+    /// distribution, and every update is homogeneous in that scale, so the run does not depend
+    /// on it. Sep-CMA can drift along this degeneracy (sigma up, C down) until it overflows;
+    /// rescale C to a unit largest variance when it leaves `[1e-20, 1e20]`.
+    fn rescale_if_degenerate(&mut self) {
+        let c_max = match &self.cov {
+            Cov::Separable { c, .. } => c.iter().fold(0.0_f64, |m, &v| m.max(v)),
+            Cov::Full { c, .. } => (0..self.n).fold(0.0_f64, |m, i| m.max(c[(i, i)])),
+        };
+        if !(c_max > 0.0 && c_max.is_finite()) || (1e-20..=1e20).contains(&c_max) {
+            return;
+        }
+        let root = c_max.sqrt();
+        match &mut self.cov {
+            Cov::Separable { c, d } => {
+                c.iter_mut().for_each(|v| *v /= c_max);
+                d.iter_mut().for_each(|v| *v /= root);
+            }
+            Cov::Full { c, d, .. } => {
+                *c /= c_max;
+                d.iter_mut().for_each(|v| *v /= root);
+            }
+        }
+        self.p_c.iter_mut().for_each(|v| *v /= root);
+        self.y_w.iter_mut().for_each(|v| *v /= root);
+        self.sigma *= root;
+    }
+
     fn update_mean_pheno(&mut self) {
         match &self.bounds {
-            None => self.mean_pheno.copy_from_slice(&self.mean),
+            None => self.mean.copy_from_slice(&self.m_geno),
             Some(b) => {
-                for (i, (mp, m)) in self.mean_pheno.iter_mut().zip(&self.mean).enumerate() {
+                for (i, (mp, m)) in self.mean.iter_mut().zip(&self.m_geno).enumerate() {
                     *mp = b.to_pheno(i, *m);
                 }
             }
@@ -653,19 +745,30 @@ impl Cmaes {
     }
 
     fn check_stop(&self, fitness: &[f64]) -> Option<StopReason> {
+        if self.target.is_some_and(|t| self.best_f <= t) {
+            return Some(StopReason::Target);
+        }
         if self.evals >= self.max_evals {
             return Some(StopReason::MaxEvals);
         }
         let d = match &self.cov {
             Cov::Full { d, .. } | Cov::Separable { d, .. } => d,
         };
-        let (dmin, dmax) = d.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        if !(dmin > 0.0) || !self.sigma.is_finite() || (dmax / dmin).powi(2) > MAX_CONDITION {
+        let (dmin, dmax) = d.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+        if dmin.is_nan()
+            || dmin <= 0.0
+            || !self.sigma.is_finite()
+            || (dmax / dmin).powi(2) > MAX_CONDITION
+        {
             return Some(StopReason::ConditionCov);
         }
         if self.tol_fun > 0.0 && self.generation as usize >= self.hist.len() {
             let range = |it: &mut dyn Iterator<Item = f64>| {
-                it.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+                it.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                })
             };
             let (hlo, hhi) = range(&mut self.hist.iter().copied());
             let (flo, fhi) = range(&mut fitness.iter().copied());
@@ -703,7 +806,7 @@ impl Cmaes {
     /// The distribution mean mapped into the bounds (pycma's `xfavorite`), in the units of `x`.
     #[must_use]
     pub fn mean(&self) -> &[f64] {
-        &self.mean_pheno
+        &self.mean
     }
 
     /// Current overall step size `sigma`.
@@ -766,7 +869,9 @@ impl Cmaes {
     pub fn covariance_matrix(&self) -> DMatrix<f64> {
         match &self.cov {
             Cov::Full { c, .. } => c.clone(),
-            Cov::Separable { c, .. } => DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(c)),
+            Cov::Separable { c, .. } => {
+                DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(c))
+            }
         }
     }
 
@@ -786,7 +891,9 @@ impl Cmaes {
     /// Bounds of coordinate `i` as `(lower, upper)`; infinite where unbounded.
     #[must_use]
     pub fn bounds(&self, i: usize) -> (f64, f64) {
-        self.bounds.as_ref().map_or((f64::NEG_INFINITY, f64::INFINITY), |b| b.bounds(i))
+        self.bounds
+            .as_ref()
+            .map_or((f64::NEG_INFINITY, f64::INFINITY), |b| b.bounds(i))
     }
 }
 
@@ -840,4 +947,292 @@ pub fn minimize(
         generations: es.generation(),
         stop,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Bound, StepSize};
+
+    fn sphere(x: &[f64]) -> f64 {
+        x.iter().map(|v| v * v).sum()
+    }
+
+    #[test]
+    fn default_parameters_follow_the_tutorial() {
+        let es = Cmaes::new(&[0.0; 10], &CmaesConfig::default()).unwrap();
+        assert_eq!(es.popsize(), 10); // 4 + floor(3 ln 10) = 4 + 6
+        assert_eq!(es.mu(), 5);
+        let w = es.weights();
+        let pos: f64 = w[..5].iter().sum();
+        assert!((pos - 1.0).abs() < 1e-12);
+        assert!(w[..5].windows(2).all(|p| p[0] > p[1]));
+        assert!(w[5..].iter().all(|&v| v <= 0.0));
+        // Active CMA, default population: the negative weights sum to -(1 + c_1 / c_mu).
+        let (c1, cmu) = es.learning_rates();
+        let neg: f64 = w[5..].iter().sum();
+        assert!((neg + 1.0 + c1 / cmu).abs() < 1e-12, "neg = {neg}");
+        assert_eq!(es.covariance_mode(), Covariance::Full);
+    }
+
+    #[test]
+    fn separable_learning_rates_are_scaled() {
+        let full = Cmaes::new(
+            &[0.0; 50],
+            &CmaesConfig {
+                covariance: Covariance::Full,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let sep = Cmaes::new(
+            &[0.0; 50],
+            &CmaesConfig {
+                covariance: Covariance::Separable,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let (f1, fmu) = full.learning_rates();
+        let (s1, smu) = sep.learning_rates();
+        assert!((s1 / f1 - 52.0 / 3.0).abs() < 1e-9);
+        assert!((smu / fmu - 52.0 / 3.0).abs() < 1e-9);
+        let auto = Cmaes::new(&[0.0; 101], &CmaesConfig::default()).unwrap();
+        assert_eq!(auto.covariance_mode(), Covariance::Separable);
+    }
+
+    #[test]
+    fn inactive_weights_are_zero() {
+        let cfg = CmaesConfig {
+            active: false,
+            ..Default::default()
+        };
+        let es = Cmaes::new(&[0.0; 6], &cfg).unwrap();
+        assert!(es.weights()[es.mu()..].iter().all(|&w| w == 0.0));
+    }
+
+    #[test]
+    fn config_errors() {
+        let ok = CmaesConfig::default();
+        assert_eq!(Cmaes::new(&[], &ok).unwrap_err(), CmaesError::EmptyX0);
+        assert!(matches!(
+            Cmaes::new(&[0.0, f64::NAN], &ok),
+            Err(CmaesError::NonFiniteX0 { index: 1, .. })
+        ));
+        for sigma in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let cfg = CmaesConfig {
+                sigma,
+                ..Default::default()
+            };
+            assert!(matches!(
+                Cmaes::new(&[0.0], &cfg),
+                Err(CmaesError::InvalidSigma(_))
+            ));
+        }
+        let cfg = CmaesConfig {
+            popsize: Some(1),
+            ..Default::default()
+        };
+        assert_eq!(
+            Cmaes::new(&[0.0], &cfg).unwrap_err(),
+            CmaesError::InvalidPopsize(1)
+        );
+        let cfg = CmaesConfig {
+            max_evals: Some(0),
+            ..Default::default()
+        };
+        assert_eq!(
+            Cmaes::new(&[0.0], &cfg).unwrap_err(),
+            CmaesError::InvalidMaxEvals
+        );
+        let cfg = CmaesConfig {
+            tol_x: -1.0,
+            ..Default::default()
+        };
+        assert!(matches!(
+            Cmaes::new(&[0.0], &cfg),
+            Err(CmaesError::InvalidTolerance { name: "tol-x", .. })
+        ));
+        let cfg = CmaesConfig {
+            tol_fun: f64::NAN,
+            ..Default::default()
+        };
+        assert!(matches!(
+            Cmaes::new(&[0.0], &cfg),
+            Err(CmaesError::InvalidTolerance { .. })
+        ));
+        let boxed = CmaesConfig {
+            lower: Some(Bound::Scalar(-1.0)),
+            upper: Some(Bound::PerCoordinate(vec![1.0, 0.5])),
+            ..Default::default()
+        };
+        assert!(matches!(
+            Cmaes::new(&[0.0, 0.7], &boxed),
+            Err(CmaesError::X0OutOfBounds { index: 1, .. })
+        ));
+        assert!(matches!(
+            Cmaes::new(&[0.0], &boxed),
+            Err(CmaesError::BoundLength {
+                expected: 1,
+                got: 2,
+                ..
+            })
+        ));
+        let inverted = CmaesConfig {
+            lower: Some(Bound::Scalar(1.0)),
+            upper: Some(Bound::Scalar(0.0)),
+            ..Default::default()
+        };
+        assert!(matches!(
+            Cmaes::new(&[0.5], &inverted),
+            Err(CmaesError::InvertedBounds { .. })
+        ));
+    }
+
+    #[test]
+    fn ask_tell_misuse() {
+        let mut es = Cmaes::new(&[1.0; 3], &CmaesConfig::default()).unwrap();
+        let lambda = es.popsize();
+        assert_eq!(es.tell(&vec![0.0; lambda]), Err(CmaesError::TellWithoutAsk));
+        let first: Vec<f64> = es.ask().as_flat().to_vec();
+        // A second ask before tell returns the same candidates.
+        assert_eq!(es.ask().as_flat(), first.as_slice());
+        assert_eq!(
+            es.tell(&vec![0.0; lambda - 1]),
+            Err(CmaesError::FitnessLength {
+                expected: lambda,
+                got: lambda - 1
+            })
+        );
+        let mut f = vec![1.0; lambda];
+        f[2] = f64::NAN;
+        assert_eq!(es.tell(&f), Err(CmaesError::NanFitness { index: 2 }));
+        // Errors leave the state untouched: the same generation can still be told.
+        assert_eq!(es.generation(), 0);
+        f[2] = f64::INFINITY;
+        es.tell(&f).unwrap();
+        assert_eq!((es.generation(), es.evals()), (1, lambda as u64));
+        assert_eq!(es.best().1, 1.0);
+    }
+
+    #[test]
+    fn population_view() {
+        let mut es = Cmaes::new(
+            &[0.0; 4],
+            &CmaesConfig {
+                popsize: Some(6),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let pop = es.ask();
+        assert_eq!((pop.len(), pop.dim(), pop.is_empty()), (6, 4, false));
+        assert_eq!(pop.iter().count(), 6);
+        assert_eq!(pop.get(5), Some(&pop.as_flat()[20..24]));
+        assert_eq!(&pop[1], &pop.as_flat()[4..8]);
+        assert!(pop.get(6).is_none());
+    }
+
+    #[test]
+    fn best_before_and_after_tell() {
+        let mut es = Cmaes::new(&[0.5, 0.5], &CmaesConfig::default()).unwrap();
+        assert_eq!(es.best(), (&[0.5, 0.5][..], f64::INFINITY));
+        let pop = es.ask();
+        let f: Vec<f64> = pop.iter().map(sphere).collect();
+        let arg = (0..f.len()).min_by(|&a, &b| f[a].total_cmp(&f[b])).unwrap();
+        let best_x = pop[arg].to_vec();
+        es.tell(&f).unwrap();
+        assert_eq!(es.best(), (best_x.as_slice(), f[arg]));
+    }
+
+    #[test]
+    fn stops_on_target_and_budget() {
+        let cfg = CmaesConfig {
+            target: Some(1e-3),
+            seed: 1,
+            ..Default::default()
+        };
+        let sol = minimize(sphere, &[1.0; 3], &cfg).unwrap();
+        assert_eq!(sol.stop, StopReason::Target);
+        assert!(sol.f <= 1e-3);
+        let cfg = CmaesConfig {
+            max_evals: Some(100),
+            ..Default::default()
+        };
+        let sol = minimize(sphere, &[1.0; 3], &cfg).unwrap();
+        assert_eq!(sol.stop, StopReason::MaxEvals);
+        assert_eq!(sol.evals, 105); // 15 generations of 7
+    }
+
+    #[test]
+    fn stops_on_tol_fun_for_a_flat_objective() {
+        let sol = minimize(|_| 1.0, &[0.0; 2], &CmaesConfig::default()).unwrap();
+        assert_eq!(sol.stop, StopReason::TolFun);
+    }
+
+    #[test]
+    fn stops_on_tol_x() {
+        let cfg = CmaesConfig {
+            tol_fun: 0.0,
+            tol_x: 1e-6,
+            ..Default::default()
+        };
+        let sol = minimize(sphere, &[1.0; 2], &cfg).unwrap();
+        assert_eq!(sol.stop, StopReason::TolX);
+        assert!(sol.f < 1e-9);
+    }
+
+    #[test]
+    fn nan_objective_is_an_error() {
+        let err = minimize(|_| f64::NAN, &[0.0; 2], &CmaesConfig::default()).unwrap_err();
+        assert_eq!(err, CmaesError::NanFitness { index: 0 });
+    }
+
+    #[test]
+    fn tpa_converges_on_sphere() {
+        for covariance in [Covariance::Full, Covariance::Separable] {
+            let cfg = CmaesConfig {
+                step_size: StepSize::Tpa,
+                covariance,
+                target: Some(1e-10),
+                seed: 5,
+                ..Default::default()
+            };
+            let sol = minimize(sphere, &[1.0; 8], &cfg).unwrap();
+            assert_eq!(sol.stop, StopReason::Target, "{covariance:?}");
+            assert!(sol.evals < 3000, "{covariance:?}: {}", sol.evals);
+        }
+    }
+
+    #[test]
+    fn degenerate_scale_is_folded_into_sigma() {
+        // Separable CMA on Rosenbrock lets sigma grow while C shrinks; the rescaling keeps both
+        // finite and sigma * sqrt(C) meaningful.
+        let rosen = |x: &[f64]| {
+            x.windows(2)
+                .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+                .sum::<f64>()
+        };
+        let cfg = CmaesConfig {
+            covariance: Covariance::Separable,
+            max_evals: Some(130_000),
+            tol_fun: 0.0,
+            tol_x: 0.0,
+            sigma: 0.5,
+            ..Default::default()
+        };
+        let mut es = Cmaes::new(&[0.3; 10], &cfg).unwrap();
+        let mut f = vec![0.0; es.popsize()];
+        while es.stop().is_none() {
+            let pop = es.ask();
+            for (fi, x) in f.iter_mut().zip(pop) {
+                *fi = rosen(x);
+            }
+            es.tell(&f).unwrap();
+            let c = es.covariance_matrix();
+            let c_max = (0..10).fold(0.0_f64, |m, i| m.max(c[(i, i)]));
+            assert!((1e-20..=1e20).contains(&c_max), "C_max = {c_max}");
+            assert!(es.sigma().is_finite());
+        }
+    }
 }

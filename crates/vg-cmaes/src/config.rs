@@ -158,6 +158,9 @@ pub struct CmaesConfig {
     /// How candidates are kept in the box. Default `"transform"`; e.g.
     /// `bound-handling = "reflect"`.
     pub bound_handling: BoundHandling,
+    /// Stop as soon as a told fitness is `<=` this value, in units of the objective. Default
+    /// `None` (no target); e.g. `target = 1e-8`.
+    pub target: Option<f64>,
     /// Stop when the best fitness of the last `10 + ceil(30 n / lambda)` generations, and the
     /// fitness values of the current generation, all lie within a range smaller than this.
     /// In units of the objective; `0` disables. Default `1e-11`; e.g. `tol-fun = 1e-9`.
@@ -180,6 +183,7 @@ impl Default for CmaesConfig {
             lower: None,
             upper: None,
             bound_handling: BoundHandling::Transform,
+            target: None,
             tol_fun: 1e-11,
             tol_x: 1e-11,
         }

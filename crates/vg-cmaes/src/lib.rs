@@ -2,13 +2,16 @@
 //! and a separable mode, plus the sliding-window trajectory optimisation of the paper's Eq. 3.
 //!
 //! [`Cmaes`] is the `(mu/mu_w, lambda)`-CMA-ES of Hansen's tutorial (arXiv:1604.00772) with its
-//! default parameters and active (negative) weights; [`Covariance::Separable`] is sep-CMA-ES
-//! (Ros & Hansen 2008), which scales to the 300-1600 dimensions of the window problems. Box
-//! bounds map an unconstrained genotype into the box ([`BoundHandling`]: pycma's
-//! linear-quadratic `BoundTransform` by default, or reflection), so every candidate is
-//! feasible. The random stream is a `rand_pcg::Pcg64Mcg` seeded from [`CmaesConfig::seed`]: a
-//! run is bitwise reproducible. The [`cmaes` crate](https://crates.io/crates/cmaes) has neither
-//! the separable mode nor bounds, hence this implementation.
+//! default parameters and active (negative) weights, in ask/tell form;
+//! [`Covariance::Separable`] is sep-CMA-ES (Ros & Hansen 2008), which scales to the hundreds or
+//! thousands of dimensions of the window problems. In 300 dimensions and more the step size
+//! follows two-point adaptation ([`StepSize::Tpa`]) as in pycma, because path-length control
+//! adapts too slowly there. Box bounds map an unconstrained genotype into the box
+//! ([`BoundHandling`]: pycma's linear-quadratic `BoundTransform` by default, or reflection), so
+//! every candidate is feasible. The random stream is a `rand_pcg::Pcg64Mcg` seeded from
+//! [`CmaesConfig::seed`] and sampled with `rand_distr::StandardNormal`: a run is bitwise
+//! reproducible. The [`cmaes` crate](https://crates.io/crates/cmaes) has neither the separable
+//! mode nor bounds (nor TPA), hence this implementation.
 //!
 //! The crate is pure math: the objective is a closure ([`minimize`]) or the caller's loop around
 //! [`Cmaes::ask`] and [`Cmaes::tell`]. [`trajectory`] applies it to Eq. 3: smoothing a motion by

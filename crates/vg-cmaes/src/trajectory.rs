@@ -95,7 +95,10 @@ pub struct ProblemRange {
 pub fn problem_ranges(n_frames: usize, spec: &WindowSpec) -> Result<Vec<ProblemRange>, CmaesError> {
     let windows = spec.split(n_frames)?;
     if windows.len() == 1 {
-        return Ok(vec![ProblemRange { frames: windows[0].clone(), kept: windows[0].clone() }]);
+        return Ok(vec![ProblemRange {
+            frames: windows[0].clone(),
+            kept: windows[0].clone(),
+        }]);
     }
     let last = windows.len().saturating_sub(2);
     Ok(windows
@@ -103,7 +106,11 @@ pub fn problem_ranges(n_frames: usize, spec: &WindowSpec) -> Result<Vec<ProblemR
         .enumerate()
         .map(|(k, pair)| ProblemRange {
             frames: pair[0].start..pair[1].end,
-            kept: if k == last { pair[0].start..pair[1].end } else { pair[0].clone() },
+            kept: if k == last {
+                pair[0].start..pair[1].end
+            } else {
+                pair[0].clone()
+            },
         })
         .collect())
 }
@@ -111,30 +118,51 @@ pub fn problem_ranges(n_frames: usize, spec: &WindowSpec) -> Result<Vec<ProblemR
 /// Settings of the sliding-window optimisation. All fields have defaults.
 ///
 /// ```toml
-/// windows = { frames = 8 }
+/// windows = { frames = 3 }
 /// sigma = 0.3
 /// chi = 7.0
 /// w = 1.0
-/// max-evals-per-problem = 4000
+/// max-evals-per-problem = 6000
 /// covariance = "separable"
 /// seed = 1
 /// ```
 ///
-/// # Choice of the default window and budget
+/// # Choice of the default windows and budget
 ///
-/// Measured with `examples/eq3_bench.rs` on the reference motion (621 frames x 20 joints,
-/// `w = 1`, exact optimum `E = 5723.70`), release build, one core of the 2-core dev machine:
+/// Measured with `examples/eq3_bench.rs` on the reference motion of
+/// `shared/bench/cmaes-eq3` (621 frames x 20 joints, `w = 1`, `sigma = 0.3`, `chi = 7`,
+/// seed 1; the exact optimum of the whole sequence is `E = 5723.70`, zero offsets give
+/// `E = 6106.51`), release build, one thread on the 2-core dev machine while other builds ran
+/// (so wall times reach twice the CPU time; CPU is the firmer figure):
 ///
-/// | windows | dims | budget/problem | wall | total evals | E | gap |
-/// |---|---|---|---|---|---|---|
-/// | 16 (count) | 1560 | 20000 | see README | 300k | | |
+/// | windows | dims | budget | step size | total evals | CPU | wall | E | gap |
+/// |---|---|---|---|---|---|---|---|---|
+/// | 16 (count; the paper) | 1560 | 20000 | TPA | 300k | 7.0-8.2 s | 8.3-15.7 s | 5796.0 | +1.26% |
+/// | 78 (count; 7-8 frames) | 280-320 | 20000 | TPA/CSA | 1.54M | 6.6-9.0 s | 10.5-15.2 s | 5726.9 | +0.06% |
+/// | 8 frames | 320 | 6000 | TPA | 462k | | 3.3 s | 5752.0 | +0.50% |
+/// | 4 frames | 160 | 6000 | CSA | 931k | | 3.2 s | 5730.4 | +0.12% |
+/// | **3 frames** | **120** | **6000** | **CSA** | **1.24M** | **2.2-2.8 s** | **1.6-4.9 s** | **5726.7** | **+0.05%** |
+/// | 2 frames | 80 | 6000 | CSA | 1.86M | | 3.2 s | 5728.0 | +0.08% |
+/// | 3 frames | 120 | 4000 | CSA | 827k | | 2.7 s | 5732.5 | +0.15% |
 ///
-/// (filled in below by the measurement; see [`TrajectoryConfig::default`].)
+/// For comparison, pycma 4.5's sep-CMA-ES (`run_cmaes.py --diag`) on the 16-window setting
+/// took 120-121 s CPU (181-233 s wall) in the same session (+1.40%), 15x the CPU time of this
+/// crate; the reference table gives 238 s for 78 windows (+0.05%). With TPA, separable CMA and
+/// the same budgets, this implementation reaches pycma's accuracy; with CSA in 1560 dimensions
+/// it stalls at +4.3% (the step size adapts too slowly).
+///
+/// The run time is about proportional to evaluations x dimensions, i.e. to
+/// `2 n d x budget` whatever the window length, so within a fixed time shorter windows get more
+/// evaluations per dimension and converge further; below 3 frames the windowing itself starts
+/// to cost accuracy. Hence windows of 3 frames (a window *length*, so that the problem size
+/// does not grow with the motion) and 6000 evaluations per problem: 0.05% above the exact
+/// optimum in 2-3 s of CPU for 621 frames (about 4 ms a frame). Seeds 2 and 3 give the same
+/// gap to within 0.005%.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct TrajectoryConfig {
-    /// Window split. Default `{ frames = 8 }` (problems of 16 frames, `16 d` dimensions);
-    /// the paper uses `{ count = 16 }`.
+    /// Window split. Default `{ frames = 3 }` (problems of 6 frames, `6 d` dimensions; see the
+    /// table above); the paper uses `{ count = 16 }`.
     pub windows: WindowSpec,
     /// Initial CMA-ES step size, degrees. Default `0.3` (the paper); e.g. `sigma = 0.5`.
     pub sigma: f64,
@@ -144,13 +172,14 @@ pub struct TrajectoryConfig {
     /// Weight of the offset term E2 in `E = E1 + w E2`, dimensionless. Default `1.0`; e.g.
     /// `w = 0.1`.
     pub w: f64,
-    /// CMA-ES evaluation budget of each window problem. Default `4000`; e.g.
-    /// `max-evals-per-problem = 20000`.
+    /// CMA-ES evaluation budget of each window problem. Default `6000`; e.g.
+    /// `max-evals-per-problem = 20000` (the paper's setting as run by the benchmark).
     pub max_evals_per_problem: u64,
     /// Covariance model. Default `"separable"` (full covariance cost pycma 3-19x the time for
     /// no gain on this problem); e.g. `covariance = "full"`.
     pub covariance: Covariance,
-    /// Step-size adaptation. Default `"tpa"`; e.g. `step-size = "csa"`.
+    /// Step-size adaptation. Default `"auto"`: CSA below 300 dimensions (windows of up to 7
+    /// frames of 20 joints), TPA from 300, as pycma; e.g. `step-size = "tpa"`.
     pub step_size: StepSize,
     /// CMA-ES population size per problem. Default `None`: `4 + floor(3 ln dims)`.
     pub popsize: Option<usize>,
@@ -168,13 +197,13 @@ pub struct TrajectoryConfig {
 impl Default for TrajectoryConfig {
     fn default() -> Self {
         Self {
-            windows: WindowSpec::Frames(8),
+            windows: WindowSpec::Frames(3),
             sigma: 0.3,
             chi: 7.0,
             w: 1.0,
-            max_evals_per_problem: 4000,
+            max_evals_per_problem: 6000,
             covariance: Covariance::Separable,
-            step_size: StepSize::Tpa,
+            step_size: StepSize::Auto,
             popsize: None,
             bound_handling: BoundHandling::Transform,
             seed: 0,
@@ -199,6 +228,7 @@ impl TrajectoryConfig {
             lower: Some(Bound::Scalar(-self.chi)),
             upper: Some(Bound::Scalar(self.chi)),
             bound_handling: self.bound_handling,
+            target: None,
             tol_fun: self.tol_fun,
             tol_x: self.tol_x,
         }
@@ -206,10 +236,18 @@ impl TrajectoryConfig {
 
     fn validate(&self) -> Result<(), CmaesError> {
         if !(self.chi.is_finite() && self.chi > 0.0) {
-            return Err(CmaesError::InvalidParameter { name: "chi", expected: "finite and > 0", value: self.chi });
+            return Err(CmaesError::InvalidParameter {
+                name: "chi",
+                expected: "finite and > 0",
+                value: self.chi,
+            });
         }
         if !(self.w.is_finite() && self.w >= 0.0) {
-            return Err(CmaesError::InvalidParameter { name: "w", expected: "finite and >= 0", value: self.w });
+            return Err(CmaesError::InvalidParameter {
+                name: "w",
+                expected: "finite and >= 0",
+                value: self.w,
+            });
         }
         if self.max_evals_per_problem == 0 {
             return Err(CmaesError::InvalidMaxEvals);
@@ -247,8 +285,12 @@ fn check_frames(what: &'static str, values: &[f64], d: usize) -> Result<(), Cmae
     if d == 0 {
         return Err(CmaesError::ZeroFrameWidth);
     }
-    if values.len() % d != 0 {
-        return Err(CmaesError::FrameShape { what, len: values.len(), d });
+    if !values.len().is_multiple_of(d) {
+        return Err(CmaesError::FrameShape {
+            what,
+            len: values.len(),
+            d,
+        });
     }
     if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(CmaesError::NonFiniteFrame { index, value });
@@ -265,7 +307,10 @@ pub fn energy(frames: &[f64], offsets: &[f64], d: usize, w: f64) -> Result<Energ
     check_frames("frames", frames, d)?;
     check_frames("offsets", offsets, d)?;
     if offsets.len() != frames.len() {
-        return Err(CmaesError::OffsetsLength { expected: frames.len(), got: offsets.len() });
+        return Err(CmaesError::OffsetsLength {
+            expected: frames.len(),
+            got: offsets.len(),
+        });
     }
     let (mut e1, mut e2) = (0.0, 0.0);
     let rows = frames.chunks_exact(d).zip(offsets.chunks_exact(d));
@@ -286,7 +331,11 @@ pub fn energy(frames: &[f64], offsets: &[f64], d: usize, w: f64) -> Result<Energ
         }
         prev = Some((r, x));
     }
-    Ok(Energy { total: e1 + w * e2, e1, e2 })
+    Ok(Energy {
+        total: e1 + w * e2,
+        e1,
+        e2,
+    })
 }
 
 /// The objective `E_k` of one window problem, evaluated without allocation.
@@ -312,7 +361,12 @@ impl WindowObjective {
                 dr[t * d + j] = r[t * d + j] - r[(t - 1) * d + j];
             }
         }
-        Self { d, dr, has_prev: y_prev.is_some(), w }
+        Self {
+            d,
+            dr,
+            has_prev: y_prev.is_some(),
+            w,
+        }
     }
 
     /// `E_k(x)` for offsets `x` (`m x d`).
@@ -323,9 +377,17 @@ impl WindowObjective {
         let mut e1 = 0.0;
         let mut e2 = x0.iter().map(|v| v * v).sum::<f64>().sqrt();
         if self.has_prev {
-            e1 += x0.iter().zip(dr0).map(|(x, r)| (r + x) * (r + x)).sum::<f64>().sqrt();
+            e1 += x0
+                .iter()
+                .zip(dr0)
+                .map(|(x, r)| (r + x) * (r + x))
+                .sum::<f64>()
+                .sqrt();
         }
-        let rows = x.chunks_exact(d).zip(x.chunks_exact(d).skip(1)).zip(self.dr.chunks_exact(d).skip(1));
+        let rows = x
+            .chunks_exact(d)
+            .zip(x.chunks_exact(d).skip(1))
+            .zip(self.dr.chunks_exact(d).skip(1));
         for ((xp, xt), drt) in rows {
             let (mut s1, mut s2) = (0.0, 0.0);
             for ((&xp, &xt), &r) in xp.iter().zip(xt).zip(drt) {
@@ -365,7 +427,8 @@ pub struct ProblemReport {
     pub dims: usize,
     /// CMA-ES population size.
     pub popsize: usize,
-    /// Objective evaluations, excluding the three of the initial solution, best and mean.
+    /// CMA-ES objective evaluations (the two extra evaluations of the initial solution and of
+    /// the final mean are not counted).
     pub evals: u64,
     /// CMA-ES generations.
     pub generations: u64,
@@ -384,7 +447,7 @@ pub struct ProblemReport {
 }
 
 /// The outcome of [`optimize`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrajectoryResult {
     /// Offsets `x`, flat `n x d`, degrees, each within `[-chi, chi]`.
     pub offsets: Vec<f64>,
@@ -414,7 +477,11 @@ impl TrajectoryResult {
     /// The smoothed motion `y = r + x` for the `frames` the offsets were computed for.
     #[must_use]
     pub fn apply(&self, frames: &[f64]) -> Vec<f64> {
-        frames.iter().zip(&self.offsets).map(|(r, x)| r + x).collect()
+        frames
+            .iter()
+            .zip(&self.offsets)
+            .map(|(r, x)| r + x)
+            .collect()
     }
 }
 
@@ -458,7 +525,13 @@ pub fn optimize(
     }
     let energy_final = energy(frames, &offsets, d, cfg.w)?;
     let energy_zero = energy(frames, &vec![0.0; frames.len()], d, cfg.w)?;
-    Ok(TrajectoryResult { offsets, d, problems, energy: energy_final, energy_zero })
+    Ok(TrajectoryResult {
+        offsets,
+        d,
+        problems,
+        energy: energy_final,
+        energy_zero,
+    })
 }
 
 fn solve_problem(
@@ -511,13 +584,12 @@ fn solve_problem(
         (x0.as_slice(), e_init, Picked::Initial)
     };
 
-    let first = range.kept.end.min(b) - a;
-    let keep = (range.kept.end - range.kept.start) * d;
-    offsets[range.kept.start * d..range.kept.end * d].copy_from_slice(&result[..keep]);
+    // The kept frames are the problem's first frames; the rest starts the next problem.
+    debug_assert_eq!(range.kept.start, a);
+    let keep = range.kept.len() * d;
+    offsets[a * d..a * d + keep].copy_from_slice(&result[..keep]);
     carry.clear();
-    if range.kept.end < b {
-        carry.extend_from_slice(&result[first * d..]);
-    }
+    carry.extend_from_slice(&result[keep..]);
     Ok(ProblemReport {
         index: k,
         frames: range.frames.clone(),
@@ -560,11 +632,35 @@ mod tests {
     fn problem_ranges_chain() {
         let p = problem_ranges(100, &WindowSpec::Count(4)).unwrap();
         assert_eq!(p.len(), 3);
-        assert_eq!(p[0], ProblemRange { frames: 0..50, kept: 0..25 });
-        assert_eq!(p[1], ProblemRange { frames: 25..75, kept: 25..50 });
-        assert_eq!(p[2], ProblemRange { frames: 50..100, kept: 50..100 });
+        assert_eq!(
+            p[0],
+            ProblemRange {
+                frames: 0..50,
+                kept: 0..25
+            }
+        );
+        assert_eq!(
+            p[1],
+            ProblemRange {
+                frames: 25..75,
+                kept: 25..50
+            }
+        );
+        assert_eq!(
+            p[2],
+            ProblemRange {
+                frames: 50..100,
+                kept: 50..100
+            }
+        );
         let single = problem_ranges(5, &WindowSpec::Frames(8)).unwrap();
-        assert_eq!(single, vec![ProblemRange { frames: 0..5, kept: 0..5 }]);
+        assert_eq!(
+            single,
+            vec![ProblemRange {
+                frames: 0..5,
+                kept: 0..5
+            }]
+        );
     }
 
     #[test]
@@ -579,15 +675,27 @@ mod tests {
         // With a previous frame, E_k adds the junction term.
         let yp = [1.0, 2.0, 3.0];
         let obj = WindowObjective::new(&r, d, Some(&yp), 0.7);
-        let junction: f64 = (0..d).map(|j| (r[j] + x[j] - yp[j]).powi(2)).sum::<f64>().sqrt();
+        let junction: f64 = (0..d)
+            .map(|j| (r[j] + x[j] - yp[j]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         assert!((obj.eval(&x) - e.total - junction).abs() < 1e-12);
     }
 
     #[test]
     fn energy_validates_shapes() {
-        assert!(matches!(energy(&[0.0; 6], &[0.0; 6], 0, 1.0), Err(CmaesError::ZeroFrameWidth)));
-        assert!(matches!(energy(&[0.0; 6], &[0.0; 6], 4, 1.0), Err(CmaesError::FrameShape { .. })));
-        assert!(matches!(energy(&[0.0; 6], &[0.0; 3], 3, 1.0), Err(CmaesError::OffsetsLength { .. })));
+        assert!(matches!(
+            energy(&[0.0; 6], &[0.0; 6], 0, 1.0),
+            Err(CmaesError::ZeroFrameWidth)
+        ));
+        assert!(matches!(
+            energy(&[0.0; 6], &[0.0; 6], 4, 1.0),
+            Err(CmaesError::FrameShape { .. })
+        ));
+        assert!(matches!(
+            energy(&[0.0; 6], &[0.0; 3], 3, 1.0),
+            Err(CmaesError::OffsetsLength { .. })
+        ));
     }
 
     #[test]

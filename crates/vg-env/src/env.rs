@@ -2,10 +2,12 @@
 //!
 //! # Scene
 //! The palm is fixed with its palmar side facing down (world `-Z`), so gravity pulls a held
-//! object out of the hand. The object floats with gravity off during an episode (nothing holds
-//! it but its own damping): it is placed where the reference grasp closes, the centroid of the
-//! reference fingertips at the reference's most flexed frame, pushed out along the palmar normal
-//! if it would overlap the palm. The hold test ([`GraspEnv::hold_test`]) then turns gravity on.
+//! object out of the hand. During an episode the object is held still by a support (it is a
+//! fixed body), placed where the reference grasp closes: the centroid of the reference
+//! fingertips at the reference's most flexed frame, pushed out along the palmar normal if it
+//! would overlap the palm. A floating object was tried first: the closing fingers pushed it out
+//! of the hand before they could hold it. The hold test ([`GraspEnv::hold_test`]) removes the
+//! support: the object becomes dynamic under gravity while the hand holds its final pose.
 //!
 //! # Observation (199 values, `f32`, all in the palm frame; Eq. 4-6)
 //! | range | what |
@@ -448,9 +450,8 @@ impl GraspEnv {
         let world_pose =
             self.palm_pose * Isometry3::from_parts(Translation3::from(centre.coords), rot);
         let body = world.insert_body(
-            RigidBodyBuilder::dynamic()
+            RigidBodyBuilder::fixed()
                 .pose(pose(&world_pose))
-                .gravity_scale(0.0)
                 .linear_damping(o.damping as f32)
                 .angular_damping(o.damping as f32)
                 .can_sleep(false),
@@ -662,7 +663,7 @@ impl GraspEnv {
         let start = s.world.bodies[s.object].translation();
         {
             let rb = &mut s.world.bodies[s.object];
-            rb.set_gravity_scale(1.0, true);
+            rb.set_body_type(rapier3d::prelude::RigidBodyType::Dynamic, true);
             rb.set_linear_damping(0.0);
             rb.set_angular_damping(0.0);
         }
@@ -677,6 +678,28 @@ impl GraspEnv {
             displacement,
             success: displacement < 0.02,
         })
+    }
+
+    /// Benchmark hook: sets the joint-velocity targets (rad/s) and runs `n` physics steps, with
+    /// none of the observation, reward or metric work of [`GraspEnv::step`]. The episode's
+    /// bookkeeping is left as it was.
+    pub fn physics_steps(&mut self, targets: &[f64; ACT_DIM], n: usize) -> Result<(), EnvError> {
+        let Some(s) = self.scene.as_mut() else {
+            return Err(EnvError::NeedsReset);
+        };
+        s.hand.set_joint_velocity_targets(&mut s.world, targets);
+        for _ in 0..n {
+            s.world.step();
+        }
+        Ok(())
+    }
+
+    /// Number of fingertips touching the object now.
+    pub fn tips_in_contact(&self) -> usize {
+        if self.scene.is_none() {
+            return 0;
+        }
+        self.measure().tip_contact.iter().filter(|&&c| c).count()
     }
 
     /// The simulated joint angles (radians) and the reference's at the current step.

@@ -73,7 +73,8 @@ pub struct ObjectConfig {
     pub mass: f64,
     /// Friction coefficient. Default 1.0.
     pub friction: f64,
-    /// Linear damping of the floating object during an episode, 1/s. Default 0.5.
+    /// Linear and angular damping of the object once released for the hold test, 1/s.
+    /// Default 0.5.
     pub damping: f64,
 }
 
