@@ -52,3 +52,13 @@ fi
 
 # tch's build script (torch-sys) finds libtorch through this interpreter.
 "$VENV/bin/python" -c "import torch, mediapipe; print(f'[setup] torch {torch.__version__}, mediapipe {mediapipe.__version__}')" >&2
+
+# A stable path to the pip torch folder (it has include/ and lib/, the layout libtorch has), so
+# that .cargo/config.toml can point torch-sys (LIBTORCH) and the binaries' rpath at it without
+# knowing the Python version.
+# The link is relative, so it survives moving the checkout.
+torch_dir="$("$VENV/bin/python" -c "import os, sys, torch; print(os.path.relpath(os.path.dirname(torch.__file__), sys.argv[1]))" "$VENV")"
+if [ "$(readlink "$VENV/libtorch" 2>/dev/null || true)" != "$torch_dir" ]; then
+    log "linking $VENV/libtorch -> $torch_dir"
+    ln -sfn "$torch_dir" "$VENV/libtorch"
+fi

@@ -2,6 +2,8 @@
 //!
 //! `cargo run --release -p vg-env --example random_policy`
 
+#![allow(clippy::print_stdout)] // an example prints its result
+
 use rand::{RngExt, SeedableRng};
 use vg_env::{ACT_DIM, EnvConfig, EnvPool};
 use vg_filter::synth::{GraspKind, keyframed};

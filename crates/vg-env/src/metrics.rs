@@ -116,7 +116,7 @@ mod tests {
     fn eta_uses_the_first_all_touch_step() {
         let mut t = EtaTracker::default();
         t.record(0, 0.05, false);
-        assert_eq!(t.eta(0.5, 0.08).unwrap().all_tips_touched, false);
+        assert!(!t.eta(0.5, 0.08).unwrap().all_tips_touched);
         t.record(1, 0.002, true);
         t.record(2, 0.03, true);
         let e = t.eta(0.5, 0.08).unwrap();

@@ -180,8 +180,7 @@ fn bad_configs_name_the_field() {
             .to_string()
             .contains("unknown object")
     );
-    let mut cfg = EnvConfig::default();
-    cfg.control_hz = -1.0;
+    let cfg = EnvConfig { control_hz: -1.0, ..Default::default() };
     assert!(
         GraspEnv::new(cfg, HandSpec::default(), &r)
             .err()

@@ -1,0 +1,37 @@
+//! With one libtorch thread, the same seed gives bit-identical runs.
+
+use vg_ppo::metrics::names;
+use vg_ppo::{EnvDims, Ppo};
+
+use crate::common::{PointMass, small_config};
+
+fn run(seed: u64) -> (Vec<Vec<(String, u64)>>, Vec<u32>) {
+    let mut env = PointMass::new(4);
+    let cfg = vg_ppo::PpoConfig {
+        num_steps: 64,
+        num_minibatches: 4,
+        ..small_config()
+    };
+    let mut ppo = Ppo::new(cfg, EnvDims::of(&env), seed).unwrap();
+    let metrics = (0..2)
+        .map(|_| {
+            let m = ppo.iterate(&mut env).unwrap();
+            m.iter()
+                .filter(|(n, _)| *n != names::SPS)
+                .map(|(n, v)| (n.to_owned(), v.to_bits()))
+                .collect()
+        })
+        .collect();
+    let actions = ppo.act_deterministic(&[0.3, -0.2, -1.0, 1.0]).unwrap();
+    (metrics, actions.iter().map(|a| a.to_bits()).collect())
+}
+
+#[test]
+fn same_seed_same_metrics_bits() {
+    let a = run(11);
+    let b = run(11);
+    assert_eq!(a, b);
+    assert!(a.0[1].iter().any(|(n, _)| n == names::POLICY_LOSS));
+    let c = run(12);
+    assert_ne!(a.0, c.0, "another seed should give another run");
+}
