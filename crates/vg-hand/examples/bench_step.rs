@@ -9,7 +9,9 @@
 //!   of noise, so the fingers stay pressed on it.
 //!
 //! Each scenario runs 360-step episodes (from its initial state) for `--seconds` of wall time per
-//! repeat, `--repeats` times, and prints min / median / max steps/s.
+//! repeat, `--repeats` times, and prints min / median / max steps/s, per wall-clock second and
+//! per second of this process's CPU time (from `/proc/self/stat`; the fairer figure on a busy
+//! machine).
 //!
 //! ```text
 //! cargo run --release -p vg-hand --example bench_step -- --seconds 5 --repeats 3
@@ -144,11 +146,13 @@ fn run(s: &Scenario, seconds: f64, repeats: usize, config: &SimConfig) {
         .map(|(b, _)| *scene.sim.world().bodies[b].position());
     let mut rng = Pcg64::seed_from_u64(0);
     let mut rates = Vec::new();
+    let mut cpu_rates = Vec::new();
     let mut contacts = 0usize;
     let mut contact_samples = 0usize;
     let mut nan = false;
     for _ in 0..repeats {
         let t0 = Instant::now();
+        let c0 = cpu_seconds();
         let mut steps = 0usize;
         while t0.elapsed().as_secs_f64() < seconds {
             scene.sim.set_joint_angles(&start_q);
@@ -172,10 +176,24 @@ fn run(s: &Scenario, seconds: f64, repeats: usize, config: &SimConfig) {
             nan |= !scene.sim.is_finite();
         }
         rates.push(steps as f64 / t0.elapsed().as_secs_f64());
+        if let (Some(c0), Some(c1)) = (c0, cpu_seconds()) {
+            cpu_rates.push(steps as f64 / (c1 - c0));
+        }
     }
     rates.sort_by(f64::total_cmp);
+    cpu_rates.sort_by(f64::total_cmp);
+    let cpu = if cpu_rates.is_empty() {
+        String::from("n/a")
+    } else {
+        format!(
+            "{:>6.0} / {:>6.0} / {:>6.0}",
+            cpu_rates[0],
+            cpu_rates[cpu_rates.len() / 2],
+            cpu_rates[cpu_rates.len() - 1]
+        )
+    };
     println!(
-        "{:<14} {:>8.0} / {:>8.0} / {:>8.0} steps/s   mean hand-object contact points {:.1}{}",
+        "{:<14} wall {:>6.0} / {:>6.0} / {:>6.0}   cpu {cpu}  steps/s   hand-object contact points {:.1}{}",
         s.name,
         rates[0],
         rates[rates.len() / 2],
@@ -183,6 +201,17 @@ fn run(s: &Scenario, seconds: f64, repeats: usize, config: &SimConfig) {
         contacts as f64 / contact_samples.max(1) as f64,
         if nan { "   NON-FINITE STATE" } else { "" }
     );
+}
+
+/// CPU time of this process, s: utime + stime from `/proc/self/stat` in clock ticks of 1/100 s
+/// (Linux's `CLK_TCK` on x86 and arm); `None` off Linux.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the command name, which is in parentheses and may hold spaces
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 fn main() {
@@ -206,6 +235,9 @@ fn main() {
                     .expect("--repeats N")
             }
             "--only" => only = args.next(),
+            "--pgs" => {
+                config.pgs_iterations = args.next().and_then(|v| v.parse().ok()).expect("--pgs N")
+            }
             "--iterations" => {
                 config.solver_iterations = args
                     .next()
@@ -244,8 +276,8 @@ fn main() {
         },
     ];
     println!(
-        "vg-hand bench_step: dt 1/120 s, {} solver iterations, one thread, {repeats} x {seconds} s, min / median / max",
-        config.solver_iterations
+        "vg-hand bench_step: dt 1/120 s, {} solver iterations x {} PGS, one thread, {repeats} x {seconds} s, min / median / max",
+        config.solver_iterations, config.pgs_iterations
     );
     for s in &scenarios {
         if only.as_deref().is_none_or(|o| o == s.name) {

@@ -210,6 +210,47 @@ mod tests {
         );
     }
 
+    /// Fingertips of the default hand in a few poses, mm in the palm frame: a change to the
+    /// default geometry or to the joint conventions shows up here.
+    #[test]
+    fn fingertip_snapshot() {
+        let (spec, kin) = kin();
+        let limits = spec.joint_limits_rad();
+        let poses: [(&str, [f64; NUM_JOINTS]); 4] = [
+            ("open", [0.0; NUM_JOINTS]),
+            (
+                "fist",
+                std::array::from_fn(|j| if j % 4 == 1 { 0.0 } else { limits[j][1] }),
+            ),
+            (
+                "spread",
+                std::array::from_fn(|j| if j % 4 == 1 { limits[j][1] } else { 0.0 }),
+            ),
+            ("pinch", {
+                let mut q = [0.0; NUM_JOINTS];
+                q[..4].copy_from_slice(&[10f64, 15.0, 40.0, 30.0].map(f64::to_radians));
+                q[4..8].copy_from_slice(&[60f64, 0.0, 60.0, 45.0].map(f64::to_radians));
+                q
+            }),
+        ];
+        let mut out = String::new();
+        for (name, q) in poses {
+            out.push_str(name);
+            out.push('\n');
+            for (f, tip) in kin.forward(&q).fingertips.iter().enumerate() {
+                let mm = tip.coords * 1e3;
+                out.push_str(&format!(
+                    "  {:<7} {:>7.1} {:>7.1} {:>7.1}\n",
+                    vg_filter::FINGER_NAMES[f],
+                    mm.x,
+                    mm.y,
+                    mm.z
+                ));
+            }
+        }
+        insta::assert_snapshot!(out);
+    }
+
     #[test]
     fn velocities_match_a_single_joint_rate() {
         let (spec, kin) = kin();

@@ -79,9 +79,15 @@ pub mod groups {
 pub struct SimConfig {
     /// Physics time step, s. Default `1/120`.
     pub dt: f64,
-    /// Rapier solver iterations per step. Default `2` (held a sphere at `dt = 1/120` in the
-    /// prototype; 1 blew up).
+    /// Rapier solver iterations per step (substeps; each recomputes the finger multibodies'
+    /// mass matrices, the bulk of a step's cost). Default `2`: with 1 the fingers push a grasped
+    /// sphere out.
     pub solver_iterations: usize,
+    /// Projected Gauss-Seidel sweeps inside each solver iteration (rapier's
+    /// `num_internal_pgs_iterations`); unlike `solver-iterations`, an extra sweep does not
+    /// recompute the multibody mass matrices, so it costs little. Default `2`: with 2 x 1 the
+    /// closed hand dropped a sphere in 6 of 9 trials, with 2 x 2 in none.
+    pub pgs_iterations: usize,
     /// Distance at which rapier starts predictive contacts, m. Default `0.002` (rapier's 2 cm
     /// default is too large at hand scale).
     pub prediction_distance: f64,
@@ -94,6 +100,7 @@ impl Default for SimConfig {
         SimConfig {
             dt: 1.0 / 120.0,
             solver_iterations: 2,
+            pgs_iterations: 2,
             prediction_distance: 0.002,
             gravity: [0.0, 0.0, -9.81],
         }
@@ -144,6 +151,7 @@ impl SimConfig {
         let p = &mut world.integration_parameters;
         p.dt = self.dt as f32;
         p.num_solver_iterations = self.solver_iterations;
+        p.num_internal_pgs_iterations = self.pgs_iterations;
         // normalized_* values are multiplied by length_unit (1 m).
         p.normalized_prediction_distance = self.prediction_distance as f32;
     }
@@ -430,8 +438,9 @@ impl Hand {
         f(&mut mb.link_mut(id).expect("joint link").joint.data)
     }
 
-    /// Drives every joint toward a velocity, rad/s, clamped to `±motor.max-velocity`. The motor
-    /// torque is `velocity-gain * (target - velocity)`, at most `max-force`.
+    /// Drives every joint toward a velocity, rad/s, clamped to `±motor.max-velocity` (a NaN
+    /// target counts as 0). The motor torque is `velocity-gain * (target - velocity)`, at most
+    /// `max-force`; a joint at its limit is not driven past it.
     pub fn set_joint_velocity_targets(
         &self,
         world: &mut PhysicsWorld,
@@ -450,8 +459,9 @@ impl Hand {
         }
     }
 
-    /// Drives every joint toward an angle, radians, clamped into its limits: the stiff
-    /// "hold this pose" mode (`position-stiffness`, `position-damping`, at most `max-force`).
+    /// Drives every joint toward an angle, radians, clamped into its limits (a NaN target counts
+    /// as 0): the stiff "hold this pose" mode (`position-stiffness`, `position-damping`, at most
+    /// `max-force`). It lasts until the next call to either `set_joint_*_targets`.
     pub fn set_joint_position_targets(
         &self,
         world: &mut PhysicsWorld,
@@ -645,6 +655,11 @@ impl HandSim {
     pub fn insert_scene(&mut self, collider: ColliderBuilder) -> ColliderHandle {
         self.world
             .insert_collider(collider.collision_groups(groups::scene()), None)
+    }
+
+    /// The physics time step, s.
+    pub fn dt(&self) -> f64 {
+        f64::from(self.world.integration_parameters.dt)
     }
 
     /// Advances the world by one time step (`SimConfig::dt`).

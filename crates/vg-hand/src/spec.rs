@@ -13,7 +13,9 @@
 //!
 //! Each finger has a **base frame** fixed to the palm at its knuckle: `Y` is the finger's rest
 //! direction (the finger straight), `Z` the finger's palmar normal (orthogonalised against `Y`),
-//! and `X = Y × Z` the flexion axis. See [`FingerSpec::base_frame`].
+//! and `X = Y × Z` the flexion axis. See [`FingerSpec::base_frame`]. Positive flexion turns a
+//! finger toward its `+Z` (palmar); positive abduction (`prox_z`, about the flexed bone's `Z`)
+//! turns it toward its `-X`, which for the four fingers is the little-finger side.
 
 use std::path::Path;
 
@@ -500,7 +502,8 @@ fn field_at(doc: &str, at: usize) -> Option<String> {
     let line = doc[line_start..].lines().next()?.trim();
     let header = |l: &str| {
         let l = l.trim();
-        (l.starts_with('[') && l.ends_with(']')).then(|| l.trim_matches(['[', ']']).trim().to_string())
+        (l.starts_with('[') && l.ends_with(']'))
+            .then(|| l.trim_matches(['[', ']']).trim().to_string())
     };
     if let Some(table) = header(line) {
         return Some(table);

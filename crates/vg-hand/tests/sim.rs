@@ -327,3 +327,47 @@ fn palm_pose_moves_the_whole_hand() {
     let (pos, _) = max_link_error(&sim, &target);
     assert!(pos < 1e-3, "{pos}");
 }
+
+#[test]
+fn closed_hand_holds_a_sphere_against_gravity() {
+    use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
+    // palm facing the floor, its underside 0.5 mm into the top of a 3.5 cm, 0.1 kg sphere
+    let r = 0.035;
+    let palm = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, 2.0 * r + 0.0095),
+        nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Vector3::x_axis(),
+            std::f64::consts::PI,
+        ),
+    );
+    let mut sim = HandBuilder::new(HandSpec::default())
+        .palm_pose(palm)
+        .build()
+        .unwrap();
+    let floor = sim.insert_scene(
+        ColliderBuilder::cuboid(1.0, 1.0, 0.05)
+            .translation(Vector::new(0.0, 0.0, -0.05))
+            .friction(1.0),
+    );
+    let (ball, _) = sim.insert_object(
+        RigidBodyBuilder::dynamic().translation(Vector::new(0.0, -0.02, r as f32)),
+        ColliderBuilder::ball(r as f32).mass(0.1).friction(1.0),
+    );
+    // close every flexion joint at 2 rad/s for 2 s
+    let close: [f64; NUM_JOINTS] = std::array::from_fn(|j| if j % 4 == 1 { 0.0 } else { 2.0 });
+    sim.set_joint_velocity_targets(&close);
+    for _ in 0..240 {
+        sim.step();
+    }
+    let held = sim.world().bodies[ball].translation();
+    sim.world_mut().remove_collider(floor);
+    for _ in 0..120 {
+        sim.step();
+        assert!(sim.is_finite());
+    }
+    let moved = (sim.world().bodies[ball].translation() - held).length();
+    assert!(
+        moved < 0.02,
+        "the sphere slipped {moved} m in 1 s without the floor"
+    );
+}
