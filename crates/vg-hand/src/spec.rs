@@ -129,7 +129,9 @@ pub struct FingerLimits {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields)]
 pub struct MotorSpec {
-    /// Largest motor torque, N·m (rapier calls it `max_force`). Default `1.0`.
+    /// Largest motor torque, N·m (rapier calls it `max_force`). Default `0.5`: at 1.0 a hand
+    /// tracking a grasp pressed a fingertip 1.7 mm into a held sphere; 0.5 gave 0.9 mm and still
+    /// holds a sphere against gravity.
     pub max_force: f64,
     /// Velocity-mode gain (the motor's damping), N·m·s/rad. Default `1.0`.
     pub velocity_gain: f64,
@@ -242,7 +244,7 @@ impl Default for PalmSpec {
 impl Default for MotorSpec {
     fn default() -> Self {
         MotorSpec {
-            max_force: 1.0,
+            max_force: 0.5,
             velocity_gain: 1.0,
             max_velocity: 4.0,
             position_stiffness: 20.0,
