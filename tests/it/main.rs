@@ -1,5 +1,6 @@
 //! CLI integration tests: run the `vgrasp` binary as a user would.
 
+mod learn;
 mod reconstruct;
 
 use std::path::{Path, PathBuf};

@@ -2,6 +2,7 @@
 
 mod bench;
 mod fsutil;
+mod learn;
 mod plot;
 mod pose;
 mod reconstruct;
@@ -29,6 +30,10 @@ struct Cli {
 enum Command {
     /// Video → per-frame 3D hand keypoints (MediaPipe Hands, offline).
     Pose(PoseArgs),
+    /// Train a grasping policy with PPO.
+    Train(Box<learn::TrainArgs>),
+    /// Evaluate a policy: Sim, eta, hold test, penetration.
+    Eval(Box<learn::EvalArgs>),
     /// Benchmarks (`vgrasp bench physics`).
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -113,6 +118,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Pose(args) => run_pose(&args, !cli.quiet),
         Command::Synth(args) => synth::run(&args),
+        Command::Train(args) => learn::train(&args, !cli.quiet),
+        Command::Eval(args) => learn::eval(&args),
         Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
     };
