@@ -180,7 +180,10 @@ fn bad_configs_name_the_field() {
             .to_string()
             .contains("unknown object")
     );
-    let cfg = EnvConfig { control_hz: -1.0, ..Default::default() };
+    let cfg = EnvConfig {
+        control_hz: -1.0,
+        ..Default::default()
+    };
     assert!(
         GraspEnv::new(cfg, HandSpec::default(), &r)
             .err()

@@ -495,12 +495,7 @@ impl BvhMapping {
         let f: MappingFile = toml::from_str(text).map_err(|e| {
             let at = e
                 .span()
-                .map(|s| {
-                    format!(
-                        "line {}",
-                        crate::error::line_of(text, s.start)
-                    )
-                })
+                .map(|s| format!("line {}", crate::error::line_of(text, s.start)))
                 .unwrap_or_else(|| "mapping".into());
             FilterError::parse(path, at, e.message().to_string())
         })?;

@@ -76,5 +76,9 @@ pub(crate) fn json_error(path: &std::path::Path, e: serde_json::Error) -> Filter
 /// The 1-based line number of byte `offset` in `text` (for parsers that report byte spans).
 pub fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
