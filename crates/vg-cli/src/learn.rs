@@ -185,7 +185,7 @@ pub struct TrainArgs {
     /// Root seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Settings file (TOML: seed, agents, hand, [env], [ppo]).
+    /// Settings file (TOML: seed, agents, hand, `[env]`, `[ppo]`).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Run folder.

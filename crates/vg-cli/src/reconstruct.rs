@@ -100,7 +100,7 @@ pub struct ReconstructArgs {
     /// Stop after this stage and write its angles.
     #[arg(long, value_enum, default_value_t = Stage::Final)]
     pub until: Stage,
-    /// Settings file (TOML with [clip] and [cmaes] sections).
+    /// Settings file (TOML with `[clip]` and `[cmaes]` sections).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Which hand the input shows.
