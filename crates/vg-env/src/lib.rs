@@ -25,12 +25,14 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod check;
 pub mod env;
 pub mod metrics;
 pub mod objects;
 pub mod pool;
 pub mod reward;
 
+pub use check::check_env;
 pub use env::{ACT_DIM, EnvConfig, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, Step, StepInfo};
 pub use objects::{ObjectConfig, ObjectKind};
 pub use pool::{AutoresetMode, EnvPool};
@@ -57,6 +59,9 @@ pub enum EnvError {
         /// The joint.
         joint: usize,
     },
+    /// The environment broke its contract ([`check_env`]).
+    #[error("check_env: {0}")]
+    Check(String),
     /// `step` was called before `reset` or after the episode ended.
     #[error("the episode has ended (or not started): call reset first")]
     NeedsReset,

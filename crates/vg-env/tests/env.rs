@@ -1,7 +1,7 @@
 //! Behaviour of the grasp environment and the pool (issue 3).
 
 use rand::{RngExt, SeedableRng};
-use vg_env::{ACT_DIM, EnvConfig, EnvPool, GraspEnv, OBS_DIM, ObjectKind};
+use vg_env::{ACT_DIM, EnvConfig, EnvPool, GraspEnv, OBS_DIM, ObjectKind, check_env};
 use vg_filter::Motion;
 use vg_filter::synth::{GraspKind, keyframed};
 use vg_hand::HandSpec;
@@ -194,4 +194,16 @@ fn bad_configs_name_the_field() {
     let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &r).unwrap();
     assert!(env.set_object(ObjectKind::Cube, -0.3).is_err());
     let _ = OBS_DIM;
+}
+
+#[test]
+fn every_object_and_hand_passes_check_env() {
+    for kind in ObjectKind::ALL {
+        for hand in ["normal", "irregular"] {
+            let spec = hand.parse::<vg_hand::Morphology>().unwrap().spec();
+            let mut env = GraspEnv::new(EnvConfig::default(), spec, &reference()).unwrap();
+            env.set_object(kind, 0.6).unwrap();
+            check_env(&mut env, 4).unwrap_or_else(|e| panic!("{} / {hand}: {e}", kind.name()));
+        }
+    }
 }
