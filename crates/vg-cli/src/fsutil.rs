@@ -89,6 +89,18 @@ pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
     Staged::with_bytes(dest, bytes)?.commit().map(|_| ())
 }
 
+/// Reads a TOML settings file; a syntax error or an unknown field names the file and the line.
+pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    toml::from_str::<T>(&text).map_err(|e| {
+        let line = e
+            .span()
+            .map_or(1, |s| vg_filter::error::line_of(&text, s.start));
+        anyhow::anyhow!("{}: line {line}: {}", path.display(), e.message())
+    })
+}
+
 /// SHA-256 of a file, hex.
 pub fn sha256_file(path: &Path) -> Result<String> {
     let mut f =

@@ -14,7 +14,7 @@ use vg_filter::reference::ReferenceFile;
 use vg_hand::{HandSpec, Morphology};
 use vg_ppo::{EnvDims, Policy, Ppo, PpoConfig, StepBatch, VecEnv};
 
-use crate::fsutil::write_atomic;
+use crate::fsutil::{read_toml, write_atomic};
 
 /// The bundled reference motion (made by `vgrasp reconstruct`, see assets/README.md).
 pub const DEFAULT_REFERENCE: &str = "assets/reference/sphere.json";
@@ -195,17 +195,7 @@ pub struct TrainArgs {
 
 fn resolve(args: &TrainArgs) -> Result<RunConfig> {
     let mut cfg = match &args.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("{}: cannot read", p.display()))?;
-            toml::from_str::<RunConfig>(&text).map_err(|e| {
-                let line = e
-                    .span()
-                    .map(|s| vg_filter::error::line_of(&text, s.start))
-                    .unwrap_or(1);
-                anyhow::anyhow!("{}: line {line}: {}", p.display(), e.message())
-            })?
-        }
+        Some(p) => read_toml::<RunConfig>(p)?,
         None => RunConfig::default(),
     };
     if let Some(o) = &args.object {
@@ -371,14 +361,10 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 /// Runs `vgrasp eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let (policy_path, cfg) = match (&args.run, &args.policy) {
-        (Some(run), _) => {
-            let c = run.join("config.toml");
-            let text = std::fs::read_to_string(&c)
-                .with_context(|| format!("{}: cannot read", c.display()))?;
-            let cfg: RunConfig = toml::from_str(&text)
-                .map_err(|e| anyhow::anyhow!("{}: {}", c.display(), e.message()))?;
-            (run.join("policy.json"), cfg)
-        }
+        (Some(run), _) => (
+            run.join("policy.json"),
+            read_toml::<RunConfig>(&run.join("config.toml"))?,
+        ),
         (None, Some(p)) => (p.clone(), RunConfig::default()),
         (None, None) => (asset("assets/policy/sphere.json"), RunConfig::default()),
     };

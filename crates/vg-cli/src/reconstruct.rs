@@ -315,19 +315,7 @@ fn read_input(
 
 fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
     let mut cfg = match &args.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("{}: cannot read", p.display()))?;
-            toml::from_str::<ReconstructConfig>(&text).map_err(|e| {
-                let line = e.span().map(|s| vg_filter::error::line_of(&text, s.start));
-                anyhow::anyhow!(
-                    "{}: line {}: {}",
-                    p.display(),
-                    line.unwrap_or(1),
-                    e.message()
-                )
-            })?
-        }
+        Some(p) => crate::fsutil::read_toml::<ReconstructConfig>(p)?,
         None => ReconstructConfig::default(),
     };
     if let Some(w) = args.windows {

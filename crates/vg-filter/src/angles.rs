@@ -202,6 +202,18 @@ fn base_frame(f: usize, y: V3, z: V3, hand: Handedness) -> Frame {
     frame.rot_y(sign * p.to_radians())
 }
 
+/// The knuckle angles `(prox_x, prox_z)`, radians, of a unit bone direction `d` given in the
+/// canonical basis (X flexion axis, Y rest direction, Z = X × Y): `R = Rx(prox_x) · Rz(prox_z)`.
+pub fn knuckle_angles(d: V3) -> (f64, f64) {
+    (hinge_angle(d), (-d[0]).clamp(-1.0, 1.0).asin())
+}
+
+/// The hinge (flexion about X) angle, radians, of a unit bone direction `d` in its parent's
+/// canonical basis; the lateral component is dropped.
+pub fn hinge_angle(d: V3) -> f64 {
+    d[2].atan2(d[1])
+}
+
 /// Why a keypoint frame cannot be converted.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DegenerateHand(pub String);
@@ -239,15 +251,14 @@ pub fn angles_from_keypoints(
         };
         // knuckle: R = Rx(flex) * Rz(abd)
         let d = base.local(bone(k)?);
-        let abd = (-d[0]).clamp(-1.0, 1.0).asin();
-        let flex = d[2].atan2(d[1]);
+        let (flex, abd) = knuckle_angles(d);
         let prox = base.rot_x(flex).rot_z(abd);
         // middle and distal hinges about the parent's X
         let d = prox.local(bone(k + 1)?);
-        let mid = d[2].atan2(d[1]);
+        let mid = hinge_angle(d);
         let mid_frame = prox.rot_x(mid);
         let d = mid_frame.local(bone(k + 2)?);
-        let dist = d[2].atan2(d[1]);
+        let dist = hinge_angle(d);
         out[4 * f] = flex.to_degrees();
         // a left hand's X points to the little finger: flip so both hands read alike
         out[4 * f + 1] = match hand {

@@ -39,7 +39,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::FilterError;
-use crate::angles::HandSkeleton;
+use crate::angles::{HandSkeleton, hinge_angle, knuckle_angles};
 use crate::motion::{FINGER_NAMES, Motion, NUM_JOINTS};
 
 /// A BVH channel.
@@ -597,14 +597,14 @@ pub fn bvh_to_motion(bvh: &Bvh, mapping: &BvhMapping, path: &Path) -> Result<Mot
         for f in 0..5 {
             for s in 0..3 {
                 let d = apply(&bvh.local_rotation(ids[f][s], t), y);
-                let (dx, dy, dz) = (dot(d, x), dot(d, y), dot(d, z));
-                let flex = dz.atan2(dy).to_degrees();
+                let local = [dot(d, x), dot(d, y), dot(d, z)];
                 match s {
                     0 => {
-                        out[4 * f] = flex;
-                        out[4 * f + 1] = (-dx).clamp(-1.0, 1.0).asin().to_degrees();
+                        let (flex, abd) = knuckle_angles(local);
+                        out[4 * f] = flex.to_degrees();
+                        out[4 * f + 1] = abd.to_degrees();
                     }
-                    _ => out[4 * f + 1 + s] = flex,
+                    _ => out[4 * f + 1 + s] = hinge_angle(local).to_degrees(),
                 }
             }
         }
