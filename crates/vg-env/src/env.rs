@@ -702,6 +702,64 @@ impl GraspEnv {
         self.measure().tip_contact.iter().filter(|&&c| c).count()
     }
 
+    /// A snapshot of the scene now, world frame (for rendering, recording and export). `None`
+    /// before the first reset.
+    pub fn scene_state(&self) -> Option<crate::scene::SceneState> {
+        use crate::scene::{HandShape, LinkShape, ObjectShape, SceneState};
+        let s = self.scene.as_ref()?;
+        let world = &s.world;
+        let palm = self.palm_pose;
+        let t = self.t.min(self.reference.steps());
+        let links = s.hand.link_poses(world).map(|l| palm * l);
+        let reference_angles = self.reference.angles[t];
+        let reference_links = s
+            .hand
+            .kinematics()
+            .forward(&reference_angles)
+            .links
+            .map(|l| palm * l);
+        let tips = s.hand.fingertips(world).map(|p| palm * p);
+        let centroid = tips.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 5.0;
+        let object_pose = isometry(world.colliders[s.object_collider].position());
+        let lengths = s.hand.kinematics().lengths();
+        let shapes = std::array::from_fn(|i| {
+            let (f, p) = (i / 3, i % 3);
+            LinkShape {
+                length: lengths[f][p],
+                radius: self.spec.finger(vg_hand::FINGERS[f]).radii[p],
+            }
+        });
+        let size = self.object_size();
+        let half_extents = match self.kind {
+            ObjectKind::Sphere | ObjectKind::Cube => [0.5 * size; 3],
+            ObjectKind::Cylinder => [0.5 * size, 0.75 * size, 0.5 * size],
+        };
+        Some(SceneState {
+            step: self.t,
+            time: self.t as f64 / self.cfg.control_hz,
+            palm,
+            links,
+            reference_links,
+            tips,
+            tip_centroid: Point3::from(centroid),
+            object_pose,
+            tip_contact: self.measure().tip_contact,
+            joint_angles: s.hand.joint_angles(world),
+            reference_angles,
+            hand: HandShape {
+                palm_half_extents: self.spec.palm.half_extents,
+                links: shapes,
+                tip_radius: self.spec.tip_radius,
+            },
+            object: ObjectShape {
+                kind: self.kind,
+                lambda: self.lambda,
+                size,
+                half_extents,
+            },
+        })
+    }
+
     /// The simulated joint angles (radians) and the reference's at the current step.
     pub fn joint_angles(&self) -> Option<([f64; NUM_JOINTS], [f64; NUM_JOINTS])> {
         let s = self.scene.as_ref()?;

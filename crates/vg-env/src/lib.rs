@@ -31,12 +31,14 @@ pub mod metrics;
 pub mod objects;
 pub mod pool;
 pub mod reward;
+pub mod scene;
 
 pub use check::check_env;
 pub use env::{ACT_DIM, EnvConfig, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, Step, StepInfo};
 pub use objects::{ObjectConfig, ObjectKind};
 pub use pool::{AutoresetMode, EnvPool};
 pub use reward::{RewardConfig, RewardMode, RewardTerms};
+pub use scene::SceneState;
 
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]

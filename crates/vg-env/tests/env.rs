@@ -207,3 +207,40 @@ fn every_object_and_hand_passes_check_env() {
         }
     }
 }
+
+#[test]
+fn the_scene_snapshot_matches_the_reference_at_reset_and_follows_the_episode() {
+    let reference = reference();
+    let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &reference).unwrap();
+    assert!(env.scene_state().is_none(), "no scene before reset");
+    env.set_object(ObjectKind::Cylinder, 0.8).unwrap();
+    env.reset(Some(1));
+    let s0 = env.scene_state().unwrap();
+    assert_eq!((s0.step, s0.time), (0, 0.0));
+    // the hand starts at the reference's first frame
+    for (a, b) in s0.links.iter().zip(&s0.reference_links) {
+        assert!((a.translation.vector - b.translation.vector).norm() < 1e-4);
+    }
+    // the tips are the ends of the distal phalanges
+    for f in 0..5 {
+        let l = &s0.links[3 * f + 2];
+        let end = l * nalgebra::Point3::new(0.0, s0.hand.links[3 * f + 2].length, 0.0);
+        assert!((end - s0.tips[f]).norm() < 1e-4, "tip {f}");
+    }
+    assert_eq!(s0.object.kind, ObjectKind::Cylinder);
+    assert!((s0.object.size - 0.8 * 0.08).abs() < 1e-12);
+    assert!((s0.object.half_extents[1] - 0.75 * s0.object.size).abs() < 1e-12);
+    // the object sits below the palm (palmar side down)
+    assert!(s0.object_com().z < s0.palm.translation.vector.z);
+    for _ in 0..10 {
+        let a = tracking_action(&env);
+        env.step(&a).unwrap();
+    }
+    let s = env.scene_state().unwrap();
+    assert_eq!(s.step, 10);
+    assert!((s.time - 10.0 / 30.0).abs() < 1e-12);
+    let (sim, refa) = env.joint_angles().unwrap();
+    assert_eq!(s.joint_angles, sim);
+    assert_eq!(s.reference_angles, refa);
+    assert!((s.centroid_distance() - (s.tip_centroid - s.object_com()).norm()).abs() < 1e-15);
+}
