@@ -12,7 +12,7 @@ use vg_env::{ACT_DIM, EnvConfig, EnvPool, EpisodeInfo, GraspEnv, OBS_DIM, Object
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
 use vg_hand::{HandSpec, Morphology};
-use vg_ppo::{EnvDims, Policy, Ppo, PpoConfig, StepBatch, VecEnv};
+use vg_ppo::{EnvDims, Ppo, PpoConfig, StepBatch, VecEnv};
 
 use crate::fsutil::{read_toml, write_atomic};
 
@@ -69,7 +69,7 @@ pub fn asset(rel: &str) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(rel))
 }
 
-fn hand_spec(name: &str) -> Result<HandSpec> {
+pub fn hand_spec(name: &str) -> Result<HandSpec> {
     if name.ends_with(".toml") {
         return HandSpec::from_toml_file(name).map_err(|e| anyhow::anyhow!("{name}: {e}"));
     }
@@ -79,7 +79,7 @@ fn hand_spec(name: &str) -> Result<HandSpec> {
         .spec())
 }
 
-fn load_reference(path: &Path) -> Result<Motion> {
+pub fn load_reference(path: &Path) -> Result<Motion> {
     let r = ReferenceFile::read(path)?;
     Ok(r.motion(path)?)
 }
@@ -360,20 +360,9 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Runs `vgrasp eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
-    let (policy_path, cfg) = match (&args.run, &args.policy) {
-        (Some(run), _) => (
-            run.join("policy.json"),
-            read_toml::<RunConfig>(&run.join("config.toml"))?,
-        ),
-        (None, Some(p)) => (p.clone(), RunConfig::default()),
-        (None, None) => (asset("assets/policy/sphere.json"), RunConfig::default()),
-    };
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
-    if !policy_path.is_file() {
-        bail!("{}: no such policy file", policy_path.display());
-    }
-    let policy = Policy::load_for(&policy_path, OBS_DIM, ACT_DIM)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", policy_path.display()))?;
+    let loaded = crate::episode::load_policy(args.run.as_deref(), args.policy.as_deref())?;
+    let (cfg, policy_path) = (&loaded.config, &loaded.path);
     let ref_path = args
         .reference
         .clone()
@@ -383,23 +372,14 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let kind: ObjectKind = args.object.parse()?;
     let mut env = GraspEnv::new(cfg.env.clone(), spec, &reference)?;
     env.set_object(kind, args.lambda)?;
-    let scale = cfg.env.max_joint_velocity;
+    let driver = crate::episode::Driver::Policy {
+        policy: &loaded.policy,
+        max_vel: cfg.env.max_joint_velocity,
+    };
     let mut out = Vec::new();
     for e in 0..args.episodes {
-        let mut obs = *env.reset(Some(args.seed + e as u64));
-        let ep = loop {
-            let a = policy
-                .act_deterministic(&obs)
-                .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
-            let act: [f64; ACT_DIM] =
-                std::array::from_fn(|j| f64::from(a[j].clamp(-1.0, 1.0)) * scale);
-            let s = env.step(&act)?;
-            obs = *s.obs;
-            if s.terminated || s.truncated {
-                break s.info.episode.expect("a finished episode has its summary");
-            }
-        };
-        let hold = env.hold_test(1.0)?;
+        let run = crate::episode::run_episode(&mut env, &driver, args.seed + e as u64, false)?;
+        let (ep, hold) = (run.info, run.hold);
         out.push(EvalEpisode {
             sim: ep.sim,
             eta: ep.eta.value,

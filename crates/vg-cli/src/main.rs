@@ -1,6 +1,7 @@
 //! `vgrasp`: video of a human grasp → reference motion → physics hand.
 
 mod bench;
+mod episode;
 mod fsutil;
 mod learn;
 mod plot;

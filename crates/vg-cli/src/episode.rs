@@ -1,0 +1,137 @@
+//! Running one evaluation episode and keeping what it looked like: the shared core of `eval`,
+//! `render`, `export`, `--record` and `demo`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use vg_env::{ACT_DIM, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, SceneState, StepInfo};
+use vg_ppo::Policy;
+
+use crate::fsutil::read_toml;
+use crate::learn::{RunConfig, asset};
+
+/// The bundled default policy (trained on spheres; see assets/README.md).
+pub const DEFAULT_POLICY: &str = "assets/policy/sphere.json";
+
+/// What drives the hand through an episode.
+pub enum Driver<'a> {
+    /// A trained policy, deterministic (its mean action), actions in [-1, 1] scaled to
+    /// ±`max_vel` rad/s.
+    Policy {
+        /// The policy.
+        policy: &'a Policy,
+        /// The environment's `max-joint-velocity`.
+        max_vel: f64,
+    },
+    /// A proportional controller on the reference angles (`gain` × error, rad/s): the reference
+    /// motion played through the physics, no learning involved.
+    Track {
+        /// Proportional gain, 1/s.
+        gain: f64,
+    },
+}
+
+/// One finished episode.
+pub struct EpisodeRun {
+    /// The episode's summary.
+    pub info: EpisodeInfo,
+    /// The hold test after it.
+    pub hold: HoldResult,
+    /// The scene after reset and after every step (`len() == steps.len() + 1`); empty unless
+    /// asked for.
+    pub frames: Vec<SceneState>,
+    /// What every step measured (reward terms, contacts); empty unless frames were asked for.
+    pub steps: Vec<StepInfo>,
+}
+
+/// A policy with the run settings it was trained with.
+pub struct LoadedPolicy {
+    /// The policy.
+    pub policy: Policy,
+    /// Its run's settings (the defaults for a bare policy file).
+    pub config: RunConfig,
+    /// Where it came from.
+    pub path: PathBuf,
+}
+
+/// Loads `--run DIR` (its policy.json and config.toml), `--policy FILE` (with the default
+/// settings, or the `NAME.config.toml` beside `NAME.json` when there is one), or the bundled
+/// policy.
+pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPolicy> {
+    let (path, config) = match (run, policy) {
+        (Some(run), _) => {
+            let cfg = run.join("config.toml");
+            if !cfg.is_file() {
+                bail!("{}: no such run settings file (is {} a run folder?)", cfg.display(), run.display());
+            }
+            (run.join("policy.json"), read_toml::<RunConfig>(&cfg)?)
+        }
+        (None, p) => {
+            let path = p.map_or_else(|| asset(DEFAULT_POLICY), Path::to_path_buf);
+            let side = path.with_extension("config.toml");
+            let cfg = if side.is_file() {
+                read_toml::<RunConfig>(&side)?
+            } else {
+                RunConfig::default()
+            };
+            (path, cfg)
+        }
+    };
+    if !path.is_file() {
+        bail!("{}: no such policy file", path.display());
+    }
+    let policy = Policy::load_for(&path, OBS_DIM, ACT_DIM)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(LoadedPolicy {
+        policy,
+        config,
+        path,
+    })
+}
+
+/// Runs one episode from `reset(Some(seed))` to its end, then the 1 s hold test. With `record`,
+/// keeps the scene at every step.
+pub fn run_episode(
+    env: &mut GraspEnv,
+    driver: &Driver<'_>,
+    seed: u64,
+    record: bool,
+) -> Result<EpisodeRun> {
+    let mut obs = *env.reset(Some(seed));
+    let mut frames = Vec::new();
+    let mut steps = Vec::new();
+    if record {
+        frames.push(env.scene_state().expect("a scene after reset"));
+    }
+    let info = loop {
+        let act: [f64; ACT_DIM] = match driver {
+            Driver::Policy { policy, max_vel } => {
+                let a = policy
+                    .act_deterministic(&obs)
+                    .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
+                std::array::from_fn(|j| f64::from(a[j].clamp(-1.0, 1.0)) * max_vel)
+            }
+            Driver::Track { gain } => {
+                let (sim, reference) = env.joint_angles().expect("a scene after reset");
+                std::array::from_fn(|j| gain * (reference[j] - sim[j]))
+            }
+        };
+        let s = env.step(&act)?;
+        obs = *s.obs;
+        let (done, info) = (s.terminated || s.truncated, *s.info);
+        if record {
+            steps.push(info);
+            frames.push(env.scene_state().expect("a scene"));
+        }
+        if done {
+            break info.episode.expect("a finished episode has its summary");
+        }
+    };
+    let hold = env.hold_test(1.0)?;
+    Ok(EpisodeRun {
+        info,
+        hold,
+        frames,
+        steps,
+    })
+}
