@@ -1,7 +1,9 @@
 //! CLI integration tests: run the `vgrasp` binary as a user would.
 
+mod export;
 mod learn;
 mod reconstruct;
+mod record;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

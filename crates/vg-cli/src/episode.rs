@@ -29,6 +29,8 @@ pub enum Driver<'a> {
         /// Proportional gain, 1/s.
         gain: f64,
     },
+    /// All-zero actions: in the `residual` action mode, the reference feedforward alone.
+    Zero,
 }
 
 /// One finished episode.
@@ -62,7 +64,11 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
         (Some(run), _) => {
             let cfg = run.join("config.toml");
             if !cfg.is_file() {
-                bail!("{}: no such run settings file (is {} a run folder?)", cfg.display(), run.display());
+                bail!(
+                    "{}: no such run settings file (is {} a run folder?)",
+                    cfg.display(),
+                    run.display()
+                );
             }
             (run.join("policy.json"), read_toml::<RunConfig>(&cfg)?)
         }
@@ -115,6 +121,7 @@ pub fn run_episode(
                 let (sim, reference) = env.joint_angles().expect("a scene after reset");
                 std::array::from_fn(|j| gain * (reference[j] - sim[j]))
             }
+            Driver::Zero => [0.0; ACT_DIM],
         };
         let s = env.step(&act)?;
         obs = *s.obs;

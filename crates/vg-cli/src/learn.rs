@@ -191,6 +191,10 @@ pub struct TrainArgs {
     /// Run folder.
     #[arg(long, default_value = "runs/default")]
     pub out: PathBuf,
+    /// Continue the run in `--out` from its checkpoint.json, with its config.toml (other
+    /// settings options are refused). The envs start new episodes.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 fn resolve(args: &TrainArgs) -> Result<RunConfig> {
@@ -234,9 +238,119 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { f64::NAN } else { s / n as f64 }
 }
 
+/// Set by Ctrl-C: the training loop saves a checkpoint and stops after the current update.
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn install_ctrl_c() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // A second handler cannot be installed; then Ctrl-C keeps its default (stop at once).
+        let _ = ctrlc::set_handler(|| {
+            if INTERRUPTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    });
+}
+
+/// The metrics one `metrics.csv` row holds, by cleanrl's names.
+fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .with_context(|| format!("{}: empty", path.display()))?
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let mut rows = Vec::new();
+    for (i, l) in lines.enumerate() {
+        let row: Vec<f64> = l
+            .split(',')
+            .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
+            .collect();
+        if row.len() != header.len() {
+            bail!(
+                "{}:{}: {} values, the header has {}",
+                path.display(),
+                i + 2,
+                row.len(),
+                header.len()
+            );
+        }
+        rows.push(row);
+    }
+    Ok((header, rows))
+}
+
+/// Draws learning curves (return, Sim, η against env steps; the paper's Fig. 9) of one or more
+/// runs into `out` (PNG or SVG), atomically.
+pub fn plot_curves(runs: &[(String, PathBuf)], title: &str, out: &Path) -> Result<()> {
+    use crate::plot::{Curve, PALETTE, Panel, plot_panels};
+    let cols = [
+        ("charts/episodic_return", "episodic return", 1.0),
+        ("eval/sim", "Sim (%)", 100.0),
+        ("eval/eta", "eta (%)", 100.0),
+    ];
+    let mut panels: Vec<Panel> = cols
+        .iter()
+        .map(|(_, name, _)| Panel {
+            title: (*name).to_string(),
+            x_label: "env steps".into(),
+            y_label: (*name).to_string(),
+            curves: Vec::new(),
+            markers: false,
+        })
+        .collect();
+    for (k, (label, dir)) in runs.iter().enumerate() {
+        let (header, rows) = read_metrics(&dir.join("metrics.csv"))?;
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let x = col("charts/global_step")
+            .with_context(|| format!("{}: no charts/global_step column", dir.display()))?;
+        for (p, (name, _, scale)) in cols.iter().enumerate() {
+            let Some(c) = col(name) else { continue };
+            panels[p].curves.push(Curve {
+                label: label.clone(),
+                color: PALETTE[k % PALETTE.len()],
+                points: rows.iter().map(|r| (r[x], scale * r[c])).collect(),
+            });
+        }
+    }
+    let staged = crate::fsutil::Staged::new(out)?;
+    plot_panels(staged.path(), title, &panels)?;
+    staged.commit()?;
+    Ok(())
+}
+
 /// Runs `vgrasp train`.
 pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
-    let cfg = resolve(args)?;
+    let ckpt_path = args.out.join("checkpoint.json");
+    let cfg = if args.resume {
+        let given = args.config.is_some()
+            || args.object.is_some()
+            || args.lambda_range.is_some()
+            || args.hand.is_some()
+            || args.mode.is_some()
+            || args.agents.is_some()
+            || args.seed.is_some();
+        if given {
+            bail!(
+                "--resume continues {} with its own config.toml: drop the other settings options (--steps may change the budget)",
+                args.out.display()
+            );
+        }
+        if !ckpt_path.is_file() {
+            bail!("{}: no checkpoint to resume from", ckpt_path.display());
+        }
+        let mut cfg = read_toml::<RunConfig>(&args.out.join("config.toml"))?;
+        if let Some(s) = args.steps {
+            cfg.ppo.total_timesteps = s;
+        }
+        cfg
+    } else {
+        resolve(args)?
+    };
     let ref_path = args
         .reference
         .clone()
@@ -251,7 +365,26 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     )?;
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
     let mut env = PoolEnv::new(pool, cfg.env.max_joint_velocity);
-    let mut ppo = Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?;
+    let mut ppo = if args.resume {
+        let mut p = Ppo::load(&ckpt_path, EnvDims::of(&env), cfg.seed)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", ckpt_path.display()))?;
+        if p.config() != &cfg.ppo {
+            // the budget may have been changed with --steps; everything else must agree
+            let mut c = p.config().clone();
+            c.total_timesteps = cfg.ppo.total_timesteps;
+            anyhow::ensure!(
+                c == cfg.ppo,
+                "{}: its [ppo] settings differ from {}/config.toml",
+                ckpt_path.display(),
+                args.out.display()
+            );
+            p = Ppo::load_with_config(&ckpt_path, EnvDims::of(&env), cfg.seed, cfg.ppo.clone())
+                .map_err(|e| anyhow::anyhow!("{}: {e}", ckpt_path.display()))?;
+        }
+        p
+    } else {
+        Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?
+    };
     let total = cfg.ppo.total_timesteps;
     let bar = if progress {
         indicatif::ProgressBar::new(total)
@@ -264,11 +397,22 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         )
         .expect("template"),
     );
+    bar.set_position(ppo.global_step());
     let csv_path = args.out.join("metrics.csv");
-    let mut csv = std::fs::File::create(&csv_path)
+    let resuming_csv = args.resume && csv_path.is_file();
+    let mut csv = std::fs::OpenOptions::new()
+        .create(true)
+        .append(resuming_csv)
+        .write(true)
+        .truncate(!resuming_csv)
+        .open(&csv_path)
         .with_context(|| format!("{}: cannot write", csv_path.display()))?;
-    let mut header_written = false;
+    let mut header_written = resuming_csv;
+    install_ctrl_c();
+    INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
     let start = Instant::now();
+    let first_step = ppo.global_step();
+    let mut interrupted = false;
     while !ppo.is_finished() {
         let mut m = ppo.iterate(&mut env)?;
         let eps = std::mem::take(&mut env.finished);
@@ -285,6 +429,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         }
         let vals: Vec<String> = m.iter().map(|(_, v)| format!("{v}")).collect();
         writeln!(csv, "{}", vals.join(","))?;
+        csv.flush()?;
         bar.set_position(ppo.global_step());
         bar.set_message(format!(
             "SPS {:.0} return {:.2} Sim {:.1}% eta {:.1}%",
@@ -293,15 +438,40 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             100.0 * m.get("eval/sim").unwrap_or(f64::NAN),
             100.0 * m.get("eval/eta").unwrap_or(f64::NAN)
         ));
-        ppo.save(args.out.join("checkpoint.json"))?;
+        ppo.save(&ckpt_path)?;
+        if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+            interrupted = true;
+            break;
+        }
     }
     bar.finish_and_clear();
+    let curves = args.out.join("curves.png");
+    let name = args
+        .out
+        .file_name()
+        .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().into_owned());
+    plot_curves(
+        &[(name.clone(), args.out.clone())],
+        &format!("training: {name}"),
+        &curves,
+    )?;
+    #[allow(clippy::print_stderr)]
+    if interrupted {
+        eprintln!(
+            "interrupted at {} steps; checkpoint saved to {}; continue with: vgrasp train --out {} --resume",
+            ppo.global_step(),
+            ckpt_path.display(),
+            args.out.display()
+        );
+        std::process::exit(130);
+    }
     ppo.save(args.out.join("policy.json"))?;
     #[allow(clippy::print_stderr)]
     {
         eprintln!(
-            "trained {} steps in {:.1} s; wrote {}/policy.json, metrics.csv, config.toml",
+            "trained {} steps ({} this session) in {:.1} s; wrote {}/policy.json, checkpoint.json, metrics.csv, curves.png, config.toml",
             ppo.global_step(),
+            ppo.global_step() - first_step,
             start.elapsed().as_secs_f64(),
             args.out.display()
         );
@@ -339,105 +509,258 @@ pub struct EvalArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Also record every evaluated episode to this MCAP file (opens in Foxglove).
+    #[arg(long, value_name = "OUT.mcap")]
+    pub record: Option<PathBuf>,
+    /// Each episode moves the object from its placement by up to this much along each axis, m
+    /// (so the episodes differ; 0 makes them identical).
+    #[arg(long, default_value_t = 0.005)]
+    pub jitter: f64,
+    /// Evaluate no policy: the reference played through the physics by its feedforward alone
+    /// (the `residual` action mode with zero actions), a baseline for what learning adds.
+    #[arg(long, conflicts_with_all = ["run", "policy"])]
+    pub baseline: bool,
 }
 
-#[derive(Debug, Serialize)]
-struct EvalEpisode {
-    sim: f64,
-    eta: f64,
-    all_tips_step: Option<usize>,
-    hold_success: bool,
-    hold_displacement_m: f64,
-    max_penetration_mm: f64,
-    episode_return: f64,
+/// One evaluated episode.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalEpisode {
+    /// Sim (Eq. 18), a fraction.
+    pub sim: f64,
+    /// η (Eq. 19), a fraction.
+    pub eta: f64,
+    /// All five tips touched at some step (η is taken at the last step otherwise).
+    pub all_tips_touched: bool,
+    /// First step with all five tips touching.
+    pub all_tips_step: Option<usize>,
+    /// The hold test held the object (moved under 2 cm).
+    pub hold_success: bool,
+    /// How far the object moved in the hold test, m.
+    pub hold_displacement_m: f64,
+    /// Deepest penetration, mm.
+    pub max_penetration_mm: f64,
+    /// Largest joint-limit violation, degrees.
+    pub max_limit_violation_deg: f64,
+    /// Sum of rewards.
+    pub episode_return: f64,
 }
 
-fn mean_std(v: &[f64]) -> (f64, f64) {
+/// Mean and population standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
     let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
     let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len().max(1) as f64;
     (m, var.sqrt())
+}
+
+/// An evaluation: one object, size and hand, several episodes.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalSummary {
+    /// Object name.
+    pub object: String,
+    /// Size factor.
+    pub lambda: f64,
+    /// Hand name.
+    pub hand: String,
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Mean Sim, a fraction.
+    pub sim: f64,
+    /// Its standard deviation.
+    pub sim_std: f64,
+    /// Mean η, a fraction.
+    pub eta: f64,
+    /// Its standard deviation.
+    pub eta_std: f64,
+    /// Fraction of episodes in which all five tips touched.
+    pub all_tips_rate: f64,
+    /// Fraction of episodes whose hold test held.
+    pub hold_success: f64,
+    /// Mean hold-test displacement, m.
+    pub hold_displacement_m: f64,
+    /// Mean of the episodes' deepest penetration, mm.
+    pub max_penetration_mm: f64,
+    /// What drove the hand.
+    pub policy: String,
+    /// The episodes.
+    pub per_episode: Vec<EvalEpisode>,
+}
+
+/// What an evaluation runs on.
+pub struct EvalCase<'a> {
+    /// Environment settings (the run's).
+    pub env: &'a EnvConfig,
+    /// Hand name (normal, long, short, irregular or a spec TOML).
+    pub hand: &'a str,
+    /// The reference motion.
+    pub reference: &'a Motion,
+    /// Object.
+    pub kind: ObjectKind,
+    /// Size factor.
+    pub lambda: f64,
+    /// Object placement noise per episode, m.
+    pub jitter: f64,
+    /// Episodes.
+    pub episodes: usize,
+    /// Seed of the first episode (the others follow).
+    pub seed: u64,
+}
+
+/// Runs `case.episodes` episodes driven by `driver`; keeps their frames with `record`.
+pub fn evaluate(
+    case: &EvalCase<'_>,
+    driver: &crate::episode::Driver<'_>,
+    label: &str,
+    record: bool,
+) -> Result<(EvalSummary, Vec<crate::episode::EpisodeRun>)> {
+    anyhow::ensure!(case.episodes > 0, "--episodes must be at least 1");
+    let mut env_cfg = case.env.clone();
+    env_cfg.object.position_noise = case.jitter;
+    env_cfg.object.validate()?;
+    let spec = hand_spec(case.hand)?;
+    let mut env = GraspEnv::new(env_cfg, spec, case.reference)?;
+    env.set_object(case.kind, case.lambda)?;
+    let (mut out, mut recorded) = (Vec::new(), Vec::new());
+    for e in 0..case.episodes {
+        let run = crate::episode::run_episode(&mut env, driver, case.seed + e as u64, record)?;
+        let (ep, hold) = (run.info, run.hold);
+        out.push(EvalEpisode {
+            sim: ep.sim,
+            eta: ep.eta.value,
+            all_tips_touched: ep.eta.all_tips_touched,
+            all_tips_step: ep.all_tips_step,
+            hold_success: hold.success,
+            hold_displacement_m: hold.displacement,
+            max_penetration_mm: ep.max_penetration_mm,
+            max_limit_violation_deg: ep.max_limit_violation_deg,
+            episode_return: ep.episode_return,
+        });
+        if record {
+            recorded.push(run);
+        }
+    }
+    let col = |f: &dyn Fn(&EvalEpisode) -> f64| out.iter().map(f).collect::<Vec<f64>>();
+    let (sim, sim_std) = mean_std(&col(&|e| e.sim));
+    let (eta, eta_std) = mean_std(&col(&|e| e.eta));
+    let n = out.len() as f64;
+    let summary = EvalSummary {
+        object: case.kind.name().to_string(),
+        lambda: case.lambda,
+        hand: case.hand.to_string(),
+        episodes: out.len(),
+        sim,
+        sim_std,
+        eta,
+        eta_std,
+        all_tips_rate: out.iter().filter(|e| e.all_tips_touched).count() as f64 / n,
+        hold_success: out.iter().filter(|e| e.hold_success).count() as f64 / n,
+        hold_displacement_m: mean_std(&col(&|e| e.hold_displacement_m)).0,
+        max_penetration_mm: mean_std(&col(&|e| e.max_penetration_mm)).0,
+        policy: label.to_string(),
+        per_episode: out,
+    };
+    Ok((summary, recorded))
+}
+
+/// Prints an evaluation as a table.
+#[allow(clippy::print_stdout)]
+pub fn print_summary(s: &EvalSummary) {
+    println!(
+        "policy {}  object {}  lambda {}  hand {}",
+        s.policy, s.object, s.lambda, s.hand
+    );
+    println!(
+        "{:>3} {:>7} {:>7} {:>9} {:>6} {:>10} {:>8}",
+        "ep", "Sim %", "eta %", "all-tips", "hold", "disp mm", "pen mm"
+    );
+    for (i, e) in s.per_episode.iter().enumerate() {
+        let tips = e
+            .all_tips_step
+            .map_or("never".to_string(), |s| s.to_string());
+        println!(
+            "{i:>3} {:>7.2} {:>7.2} {tips:>9} {:>6} {:>10.1} {:>8.2}",
+            100.0 * e.sim,
+            100.0 * e.eta,
+            if e.hold_success { "yes" } else { "no" },
+            1000.0 * e.hold_displacement_m,
+            e.max_penetration_mm
+        );
+    }
+    println!(
+        "mean Sim {:.2} ± {:.2} %, eta {:.2} ± {:.2} %, all tips touched {:.0} %, hold success {:.0} %, displacement {:.1} mm, penetration {:.2} mm",
+        100.0 * s.sim,
+        100.0 * s.sim_std,
+        100.0 * s.eta,
+        100.0 * s.eta_std,
+        100.0 * s.all_tips_rate,
+        100.0 * s.hold_success,
+        1000.0 * s.hold_displacement_m,
+        s.max_penetration_mm
+    );
 }
 
 /// Runs `vgrasp eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
     let loaded = crate::episode::load_policy(args.run.as_deref(), args.policy.as_deref())?;
-    let (cfg, policy_path) = (&loaded.config, &loaded.path);
+    let mut cfg = loaded.config.clone();
+    if args.baseline {
+        cfg.env.action_mode = vg_env::ActionMode::Residual;
+    }
     let ref_path = args
         .reference
         .clone()
         .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
     let reference = load_reference(&ref_path)?;
-    let spec = hand_spec(&args.hand)?;
     let kind: ObjectKind = args.object.parse()?;
-    let mut env = GraspEnv::new(cfg.env.clone(), spec, &reference)?;
-    env.set_object(kind, args.lambda)?;
-    let driver = crate::episode::Driver::Policy {
-        policy: &loaded.policy,
-        max_vel: cfg.env.max_joint_velocity,
-    };
-    let mut out = Vec::new();
-    for e in 0..args.episodes {
-        let run = crate::episode::run_episode(&mut env, &driver, args.seed + e as u64, false)?;
-        let (ep, hold) = (run.info, run.hold);
-        out.push(EvalEpisode {
-            sim: ep.sim,
-            eta: ep.eta.value,
-            all_tips_step: ep.all_tips_step,
-            hold_success: hold.success,
-            hold_displacement_m: hold.displacement,
-            max_penetration_mm: ep.max_penetration_mm,
-            episode_return: ep.episode_return,
-        });
-    }
-    let col = |f: &dyn Fn(&EvalEpisode) -> f64| out.iter().map(f).collect::<Vec<f64>>();
-    let (sim, sim_sd) = mean_std(&col(&|e| e.sim));
-    let (eta, eta_sd) = mean_std(&col(&|e| e.eta));
-    let hold = out.iter().filter(|e| e.hold_success).count() as f64 / out.len() as f64;
-    let (disp, _) = mean_std(&col(&|e| e.hold_displacement_m));
-    let (pen, _) = mean_std(&col(&|e| e.max_penetration_mm));
-    #[allow(clippy::print_stdout)]
-    if args.json {
-        let v = serde_json::json!({
-            "object": kind.name(), "lambda": args.lambda, "hand": args.hand, "episodes": out.len(),
-            "sim": sim, "sim_std": sim_sd, "eta": eta, "eta_std": eta_sd, "hold_success": hold,
-            "hold_displacement_m": disp, "max_penetration_mm": pen, "per_episode": out,
-            "policy": policy_path.display().to_string(),
-        });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+    let driver = if args.baseline {
+        crate::episode::Driver::Zero
     } else {
-        println!(
-            "policy {}  object {}  lambda {}  hand {}",
-            policy_path.display(),
-            kind.name(),
-            args.lambda,
-            args.hand
-        );
-        println!(
-            "{:>3} {:>7} {:>7} {:>9} {:>6} {:>10} {:>8}",
-            "ep", "Sim %", "eta %", "all-tips", "hold", "disp mm", "pen mm"
-        );
-        for (i, e) in out.iter().enumerate() {
-            let tips = e.all_tips_step.map_or("-".to_string(), |s| s.to_string());
-            println!(
-                "{i:>3} {:>7.2} {:>7.2} {tips:>9} {:>6} {:>10.1} {:>8.2}",
-                100.0 * e.sim,
-                100.0 * e.eta,
-                if e.hold_success { "yes" } else { "no" },
-                1000.0 * e.hold_displacement_m,
-                e.max_penetration_mm
+        crate::episode::Driver::Policy {
+            policy: &loaded.policy,
+            max_vel: cfg.env.max_joint_velocity,
+        }
+    };
+    if let Some(p) = &args.record {
+        crate::record::check_output(p)?;
+    }
+    let label = if args.baseline {
+        "baseline: reference feedforward".to_string()
+    } else {
+        loaded.path.display().to_string()
+    };
+    let case = EvalCase {
+        env: &cfg.env,
+        hand: &args.hand,
+        reference: &reference,
+        kind,
+        lambda: args.lambda,
+        jitter: args.jitter,
+        episodes: args.episodes,
+        seed: args.seed,
+    };
+    let (summary, recorded) = evaluate(&case, &driver, &label, args.record.is_some())?;
+    if let Some(p) = &args.record {
+        let episodes: Vec<_> = recorded
+            .iter()
+            .map(crate::record::RecordedEpisode::from)
+            .collect();
+        let s = crate::record::write_mcap(p, &episodes)?;
+        #[allow(clippy::print_stderr)]
+        {
+            eprintln!(
+                "recorded {} episodes, {} frames, {:.1} s to {}",
+                s.episodes,
+                s.frames,
+                s.end_s,
+                p.display()
             );
         }
-        println!(
-            "mean Sim {:.2} ± {:.2} %, eta {:.2} ± {:.2} %, hold success {:.0} %, displacement {:.1} mm, penetration {:.2} mm",
-            100.0 * sim,
-            100.0 * sim_sd,
-            100.0 * eta,
-            100.0 * eta_sd,
-            100.0 * hold,
-            1000.0 * disp,
-            pen
-        );
+    }
+    #[allow(clippy::print_stdout)]
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_summary(&summary);
     }
     Ok(())
 }

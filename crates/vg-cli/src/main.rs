@@ -2,11 +2,15 @@
 
 mod bench;
 mod episode;
+mod experiment;
+mod export;
 mod fsutil;
 mod learn;
 mod plot;
 mod pose;
 mod reconstruct;
+mod record;
+mod render;
 mod synth;
 
 use std::process::ExitCode;
@@ -38,10 +42,25 @@ enum Command {
     /// Benchmarks (`vgrasp bench physics`).
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The paper's experiments (`vgrasp experiment paper`).
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
     /// Write a synthetic keyframed grasp with estimator-like noise (the bundled defaults).
     Synth(synth::SynthArgs),
     /// Video, keypoints, BVH or CSV → the reference motion (angles, filter, CMA-ES, limits).
     Reconstruct(Box<reconstruct::ReconstructArgs>),
+    /// Render an episode to a PNG (one frame) or a GIF (offscreen, wgpu; llvmpipe on a CPU).
+    Render(Box<render::RenderArgs>),
+    /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
+    Export(Box<export::ExportArgs>),
+}
+
+/// Which experiments.
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Ablation (Fig. 9, Table 2), shapes (Table 3), sizes (Table 4 and a sweep) and
+    /// retargeting (Fig. 13), written up as results.md beside the paper's figures.
+    Paper(Box<experiment::PaperArgs>),
 }
 
 /// What to benchmark.
@@ -122,7 +141,10 @@ fn main() -> ExitCode {
         Command::Train(args) => learn::train(&args, !cli.quiet),
         Command::Eval(args) => learn::eval(&args),
         Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),
+        Command::Experiment(ExperimentCommand::Paper(args)) => experiment::paper(&args, !cli.quiet),
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
+        Command::Render(args) => render::run(&args),
+        Command::Export(args) => export::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

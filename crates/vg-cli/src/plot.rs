@@ -146,3 +146,175 @@ where
     }
     Ok(())
 }
+
+/// One curve of a [`Panel`].
+pub struct Curve {
+    /// Legend label.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// The points, in x order. Non-finite points are left out.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One chart: a title, axis labels and its curves.
+pub struct Panel {
+    /// Caption.
+    pub title: String,
+    /// X axis label.
+    pub x_label: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// The curves.
+    pub curves: Vec<Curve>,
+    /// Draw a marker on every point (for sweeps with few points).
+    pub markers: bool,
+}
+
+/// A palette for curves: distinct, readable on white.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(30, 60, 200),
+    RGBColor(220, 60, 40),
+    RGBColor(40, 160, 60),
+    RGBColor(150, 60, 190),
+    RGBColor(230, 150, 0),
+    RGBColor(0, 170, 200),
+];
+
+/// Draws `panels` side by side (up to three a row) into `path` (PNG or SVG by extension; the
+/// file is written as given, so pass a staging path).
+pub fn plot_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
+    register_font();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let cols = panels.len().clamp(1, 3);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let size = (560 * cols as u32, 70 + 420 * rows as u32);
+    match ext.as_str() {
+        "png" => {
+            let root = BitMapBackend::new(path, size).into_drawing_area();
+            draw_panels(&root, title, panels, (rows, cols))?;
+            root.present()
+                .with_context(|| format!("{}: cannot write the PNG", path.display()))?;
+        }
+        "svg" => {
+            let root = SVGBackend::new(path, size).into_drawing_area();
+            draw_panels(&root, title, panels, (rows, cols))?;
+            root.present()
+                .with_context(|| format!("{}: cannot write the SVG", path.display()))?;
+        }
+        _ => bail!("{}: the plot must end in .png or .svg", path.display()),
+    }
+    Ok(())
+}
+
+fn draw_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[Panel],
+    grid: (usize, usize),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing failed: {e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(60);
+    top.draw(&Text::new(
+        title.to_string(),
+        (20, 16),
+        ("sans-serif", 28).into_font(),
+    ))
+    .map_err(err)?;
+    let areas = body.split_evenly(grid);
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let pts = || {
+            panel
+                .curves
+                .iter()
+                .flat_map(|c| c.points.iter())
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+        };
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(x, y) in pts() {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !(x1 - x0).is_finite() || x1 - x0 <= 0.0 {
+            let m = if x0.is_finite() { x0 } else { 0.0 };
+            (x0, x1) = (m - 1.0, m + 1.0);
+        }
+        if !(y1 - y0).is_finite() || y1 - y0 <= 1e-12 {
+            let m = if y0.is_finite() { y0 } else { 0.0 };
+            (y0, y1) = (m - 1.0, m + 1.0);
+        }
+        let pad = 0.06 * (y1 - y0);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(&panel.y_label)
+            .label_style(("sans-serif", 14))
+            .x_labels(6)
+            .y_labels(6)
+            .x_label_formatter(&|v| {
+                if v.abs() >= 10_000.0 {
+                    format!("{:.0}k", v / 1000.0)
+                } else if v.abs() >= 10.0 {
+                    format!("{v:.0}")
+                } else {
+                    format!("{v:.2}")
+                }
+            })
+            .draw()
+            .map_err(err)?;
+        for c in &panel.curves {
+            let p: Vec<(f64, f64)> = c
+                .points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .collect();
+            let color = c.color;
+            chart
+                .draw_series(LineSeries::new(p.clone(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(c.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                });
+            if panel.markers {
+                chart
+                    .draw_series(p.iter().map(|&xy| Circle::new(xy, 4, color.filled())))
+                    .map_err(err)?;
+            }
+        }
+        if panel.curves.len() > 1 || panel.curves.iter().any(|c| !c.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(err)?;
+        }
+    }
+    Ok(())
+}

@@ -54,6 +54,22 @@ pub const OBS_DIM: usize = 199;
 /// Action length: one velocity target per joint.
 pub const ACT_DIM: usize = NUM_JOINTS;
 
+/// What the 20 action values mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionMode {
+    /// The joint-velocity targets themselves, rad/s, clipped to ±`max-joint-velocity` (the
+    /// paper's action).
+    #[default]
+    Velocity,
+    /// A correction on top of a reference feedforward: the joint-velocity target is
+    /// `(q_ref[t+1] - q_ref[t]) · control_hz + residual_gain · (q_ref[t+1] - q) + a`, with `a`
+    /// clipped to ±`max-joint-velocity` and the sum to twice that. A zero action plays the
+    /// reference through the physics, so learning starts from imitation and spends its budget
+    /// on adapting the grasp to the object.
+    Residual,
+}
+
 /// Environment settings (`[env]` plus its sections in a run config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
@@ -73,8 +89,14 @@ pub struct EnvConfig {
     /// 0.1 kg object squeezed by the fingers sank 4-6 mm into a fingertip; 120 Hz gave 0.8 mm
     /// and 240 Hz 0.6 mm (2 solver iterations, tracking the reference on a λ = 0.75 sphere).
     pub contact_frequency: f64,
-    /// Largest joint-velocity target, rad/s. Default 4.
+    /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
+    /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
+    /// What an action means. Default `velocity` (the paper's: the action is the joint-velocity
+    /// target).
+    pub action_mode: ActionMode,
+    /// Gain of the reference feedback in `residual` mode, 1/s. Default 10.
+    pub residual_gain: f64,
     /// A fingertip touches the object when its surface is within this distance, m. Default 0.002.
     pub contact_tolerance: f64,
     /// The object is lost beyond this distance from the palm centre, m. Default 0.3.
@@ -98,6 +120,8 @@ impl Default for EnvConfig {
             allowed_penetration: 0.0005,
             contact_frequency: 240.0,
             max_joint_velocity: 4.0,
+            action_mode: ActionMode::Velocity,
+            residual_gain: 10.0,
             contact_tolerance: 0.002,
             lost_distance: 0.3,
             sim_d_min: 0.5,
@@ -121,6 +145,12 @@ impl EnvConfig {
         };
         pos("control-hz", self.control_hz)?;
         pos("max-joint-velocity", self.max_joint_velocity)?;
+        if !(self.residual_gain >= 0.0 && self.residual_gain.is_finite()) {
+            return Err(EnvError::Config(format!(
+                "residual-gain: must be finite and at least 0, got {}",
+                self.residual_gain
+            )));
+        }
         pos("contact-tolerance", self.contact_tolerance)?;
         pos("lost-distance", self.lost_distance)?;
         pos("allowed-penetration", self.allowed_penetration)?;
@@ -308,6 +338,8 @@ pub struct GraspEnv {
     scene: Option<Scene>,
     kind: ObjectKind,
     lambda: f64,
+    /// This episode's object placement offset (palm frame, m).
+    offset: Vector3<f64>,
     t: usize,
     obs: [f32; OBS_DIM],
     info: StepInfo,
@@ -336,6 +368,7 @@ impl GraspEnv {
         Ok(GraspEnv {
             kind: cfg.object.kinds[0],
             lambda: cfg.object.lambda_range[0],
+            offset: Vector3::zeros(),
             cfg,
             spec,
             reference,
@@ -395,6 +428,12 @@ impl GraspEnv {
         } else {
             lo
         };
+        let n = o.position_noise;
+        self.offset = if n > 0.0 {
+            Vector3::from_fn(|_, _| self.rng.random_range(-n..=n))
+        } else {
+            Vector3::zeros()
+        };
         self.scene = Some(self.build_scene());
         self.t = 0;
         self.ret = 0.0;
@@ -431,6 +470,7 @@ impl GraspEnv {
         let o = &self.cfg.object;
         let c = self.reference.grasp_centroid;
         let min_z = self.spec.palm.half_extents[2] + self.kind.half_height(size) + 0.002;
+        let c = c + self.offset;
         let centre = Point3::new(c.x, c.y, c.z.max(min_z));
         let (shape, rot) = match self.kind {
             ObjectKind::Sphere => (
@@ -480,7 +520,20 @@ impl GraspEnv {
             return Err(EnvError::NanAction { joint: j });
         }
         let max = self.cfg.max_joint_velocity;
-        let targets: [f64; ACT_DIM] = std::array::from_fn(|j| action[j].clamp(-max, max));
+        let targets: [f64; ACT_DIM] = match self.cfg.action_mode {
+            ActionMode::Velocity => std::array::from_fn(|j| action[j].clamp(-max, max)),
+            ActionMode::Residual => {
+                let s = self.scene.as_ref().expect("checked above");
+                let q = s.hand.joint_angles(&s.world);
+                let r = &self.reference.angles;
+                let (now, next) = (r[self.t], r[(self.t + 1).min(self.reference.steps())]);
+                let (hz, kp) = (self.cfg.control_hz, self.cfg.residual_gain);
+                std::array::from_fn(|j| {
+                    let ff = (next[j] - now[j]) * hz + kp * (next[j] - q[j]);
+                    (ff + action[j].clamp(-max, max)).clamp(-2.0 * max, 2.0 * max)
+                })
+            }
+        };
         {
             let scene = self.scene.as_mut().expect("checked above");
             scene

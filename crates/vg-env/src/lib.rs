@@ -34,7 +34,9 @@ pub mod reward;
 pub mod scene;
 
 pub use check::check_env;
-pub use env::{ACT_DIM, EnvConfig, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, Step, StepInfo};
+pub use env::{
+    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, Step, StepInfo,
+};
 pub use objects::{ObjectConfig, ObjectKind};
 pub use pool::{AutoresetMode, EnvPool};
 pub use reward::{RewardConfig, RewardMode, RewardTerms};

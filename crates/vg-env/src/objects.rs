@@ -76,6 +76,10 @@ pub struct ObjectConfig {
     /// Linear and angular damping of the object once released for the hold test, 1/s.
     /// Default 0.5.
     pub damping: f64,
+    /// Each reset moves the object from its placement by a uniform offset in
+    /// `[-position-noise, position-noise]` along each palm axis, m. Default 0 (`vgrasp eval`
+    /// uses 0.005 so its episodes differ).
+    pub position_noise: f64,
 }
 
 impl Default for ObjectConfig {
@@ -87,6 +91,7 @@ impl Default for ObjectConfig {
             mass: 0.1,
             friction: 1.0,
             damping: 0.5,
+            position_noise: 0.0,
         }
     }
 }
@@ -117,7 +122,11 @@ impl ObjectConfig {
                 )));
             }
         }
-        for (name, v) in [("friction", self.friction), ("damping", self.damping)] {
+        for (name, v) in [
+            ("friction", self.friction),
+            ("damping", self.damping),
+            ("position-noise", self.position_noise),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(EnvError::Config(format!(
                     "object.{name}: must be >= 0, got {v}"

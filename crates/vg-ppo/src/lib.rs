@@ -65,5 +65,5 @@ pub use config::{Activation, PpoConfig, PpoDerived};
 pub use env::{EnvDims, EpisodeInfo, EpisodeTracker, StepBatch, VecEnv};
 pub use error::{EnvError, PpoError};
 pub use metrics::Metrics;
-pub use policy::Policy;
+pub use policy::{Policy, Progress};
 pub use ppo::Ppo;

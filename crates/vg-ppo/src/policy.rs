@@ -119,6 +119,18 @@ pub struct Policy {
     config: PpoConfig,
     obs_dim: usize,
     action_dim: usize,
+    /// Training progress stored in a trainer's checkpoint ([`crate::Ppo::save`]).
+    pub(crate) progress: Option<Progress>,
+}
+
+/// How far a training run had got when its checkpoint was written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub struct Progress {
+    /// Env steps collected, summed over envs.
+    pub global_step: u64,
+    /// Updates done.
+    pub iteration: u64,
 }
 
 impl Policy {
@@ -161,6 +173,7 @@ impl Policy {
             config: config.clone(),
             obs_dim,
             action_dim,
+            progress: None,
         }
     }
 
@@ -248,7 +261,17 @@ impl Policy {
     /// flushed to disk, then renamed over `path`, so an interrupted write leaves the previous
     /// file intact.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), PpoError> {
-        self.save_with(path.as_ref(), &self.return_rms)
+        self.save_with(path.as_ref(), &self.return_rms, None)
+    }
+
+    pub(crate) fn set_config(&mut self, config: PpoConfig) {
+        self.config = config;
+    }
+
+    /// The training progress recorded in the file this policy was loaded from, if a trainer
+    /// wrote it ([`crate::Ppo::save`]).
+    pub fn progress(&self) -> Option<Progress> {
+        self.progress
     }
 
     /// [`Policy::save`] with the trainer's live return statistics.
@@ -256,6 +279,7 @@ impl Policy {
         &self,
         path: &Path,
         return_rms: &RunningMeanStd,
+        progress: Option<Progress>,
     ) -> Result<(), PpoError> {
         let mut tensors: Vec<NamedTensor> = self
             .vs
@@ -281,6 +305,7 @@ impl Policy {
             config: self.config.clone(),
             obs_rms: self.obs_rms.clone(),
             return_rms: return_rms.clone(),
+            progress,
             tensors,
         };
         write_atomic(path, |w| {
@@ -358,6 +383,7 @@ impl Policy {
         }
         policy.obs_rms = ckpt.obs_rms;
         policy.return_rms = ckpt.return_rms;
+        policy.progress = ckpt.progress;
         Ok(policy)
     }
 
@@ -399,6 +425,8 @@ struct Checkpoint {
     config: PpoConfig,
     obs_rms: RunningMeanStd,
     return_rms: RunningMeanStd,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    progress: Option<Progress>,
     tensors: Vec<NamedTensor>,
 }
 

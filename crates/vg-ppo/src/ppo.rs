@@ -12,6 +12,7 @@ use crate::gae::{GaeInput, compute_gae};
 use crate::loss::{LossCoefs, LossInputs, gaussian_entropy, gaussian_log_prob, ppo_loss};
 use crate::metrics::names;
 use crate::normalize::RewardScaler;
+use crate::policy::Progress;
 use crate::{EnvDims, Metrics, Policy, PpoConfig, PpoDerived, PpoError, StepBatch, VecEnv};
 
 /// Stream offset so the trainer's sampling RNG differs from the weight-init RNG.
@@ -120,14 +121,46 @@ impl Ppo {
         Self::with_policy(cfg, dims, seed, policy)
     }
 
-    /// Resumes from a checkpoint written by [`Ppo::save`]: its config, weights and running
-    /// statistics; the Adam moments start afresh. Fails with [`PpoError::DimMismatch`] when the
+    /// Resumes from a checkpoint written by [`Ppo::save`]: its config, weights, running
+    /// statistics and progress (global step and iteration, so the learning-rate schedule and
+    /// the step budget continue); the Adam moments start afresh and the envs are reset. Fails with [`PpoError::DimMismatch`] when the
     /// checkpoint was trained for other sizes than `dims`.
     pub fn load(path: impl AsRef<Path>, dims: EnvDims, seed: u64) -> Result<Self, PpoError> {
         let policy = Policy::load_for(path, dims.obs_dim, dims.action_dim)?;
         let cfg = policy.config().clone();
         let mut ppo = Self::with_policy(cfg, dims, seed, policy)?;
         ppo.reward_scaler.rms = ppo.policy.return_rms.clone();
+        if let Some(p) = ppo.policy.progress {
+            ppo.global_step = p.global_step;
+            ppo.iteration = p.iteration;
+        }
+        Ok(ppo)
+    }
+
+    /// [`Ppo::load`] with another config: only `total-timesteps` (the budget) may differ from
+    /// the checkpoint's ([`PpoError::Config`] otherwise).
+    pub fn load_with_config(
+        path: impl AsRef<Path>,
+        dims: EnvDims,
+        seed: u64,
+        cfg: PpoConfig,
+    ) -> Result<Self, PpoError> {
+        let mut policy = Policy::load_for(path, dims.obs_dim, dims.action_dim)?;
+        let mut same = policy.config().clone();
+        same.total_timesteps = cfg.total_timesteps;
+        if same != cfg {
+            return Err(PpoError::Config {
+                field: "config",
+                reason: "only total-timesteps may change when resuming".into(),
+            });
+        }
+        policy.set_config(cfg.clone());
+        let mut ppo = Self::with_policy(cfg, dims, seed, policy)?;
+        ppo.reward_scaler.rms = ppo.policy.return_rms.clone();
+        if let Some(p) = ppo.policy.progress {
+            ppo.global_step = p.global_step;
+            ppo.iteration = p.iteration;
+        }
         Ok(ppo)
     }
 
@@ -233,8 +266,14 @@ impl Ppo {
     /// Writes policy, observation and return statistics, config and sizes to `path`
     /// atomically (see [`Policy::save`]).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), PpoError> {
-        self.policy
-            .save_with(path.as_ref(), &self.reward_scaler.rms)
+        self.policy.save_with(
+            path.as_ref(),
+            &self.reward_scaler.rms,
+            Some(Progress {
+                global_step: self.global_step,
+                iteration: self.iteration,
+            }),
+        )
     }
 
     /// Runs `num_steps` steps of every env with the stochastic policy and stores them. The

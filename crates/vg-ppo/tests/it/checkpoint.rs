@@ -32,6 +32,16 @@ fn round_trip_gives_identical_actions() {
     assert_eq!(p.obs_rms(), ppo.policy().obs_rms());
     let resumed = Ppo::load(&path, EnvDims::of(&env), 6).unwrap();
     assert_eq!(resumed.act_deterministic(&OBS).unwrap(), want);
+    // the progress comes back, so the step budget and the schedule continue
+    assert_eq!(resumed.iteration(), 2);
+    assert_eq!(resumed.global_step(), ppo.global_step());
+    assert_eq!(ppo.global_step(), 2 * 32 * 4);
+    assert_eq!(p.progress().map(|p| p.iteration), Some(2));
+    // a bare policy written by Policy::save has none
+    let bare = dir.path().join("bare.json");
+    p.save(&bare).unwrap();
+    assert_eq!(Policy::load(&bare).unwrap().progress(), None);
+    std::fs::remove_file(&bare).unwrap();
     // Only the checkpoint is left in the folder: no temporary file.
     let names: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()

@@ -1,0 +1,437 @@
+//! `vgrasp render`: an offscreen wgpu renderer for episodes, writing a PNG (one frame) or a GIF
+//! (the episode).
+//!
+//! The simulated hand is drawn light grey (palm box, phalanx capsules, fingertip balls), the
+//! reference hand as a slimmer translucent red ghost (fainter where the hand or the object hides
+//! it), the object light blue, and two markers over everything: the fingertip centroid (blue)
+//! and the object's centre of mass (red), ringed in black. A ground with a 1 cm grid and the
+//! hand's and object's shadows on it gives depth. The camera frames the scene by itself (one
+//! framing for a whole GIF).
+//!
+//! [`Renderer`] holds one device (a GPU when there is one, else llvmpipe on the CPU) and is
+//! reused across frames; [`render_png`] and [`render_gif`] render and write atomically.
+
+mod draw;
+mod gpu;
+mod mesh;
+
+use std::fmt;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use vg_env::{GraspEnv, ObjectKind, SceneState};
+
+pub use draw::Camera;
+pub use gpu::Renderer;
+
+use crate::episode::{Driver, load_policy, run_episode};
+use crate::fsutil::Staged;
+use crate::learn::{DEFAULT_REFERENCE, RunConfig, asset, hand_spec, load_reference};
+
+/// Camera presets. The world has `Z` up; the palm faces down with the fingers along `+Y` and
+/// the thumb toward `+X`, the object under it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum View {
+    /// From in front of the fingertips on the thumb side, 20° above (the default).
+    ThreeQuarter,
+    /// From the fingertips toward the wrist, 8° above.
+    Front,
+    /// From the thumb side, 8° above.
+    Side,
+    /// From above, fingers pointing up the image.
+    Top,
+}
+
+impl fmt::Display for View {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            View::ThreeQuarter => "three-quarter",
+            View::Front => "front",
+            View::Side => "side",
+            View::Top => "top",
+        })
+    }
+}
+
+/// How to render.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderOptions {
+    /// Image width, pixels. Default 640.
+    pub width: u32,
+    /// Image height, pixels. Default 480.
+    pub height: u32,
+    /// Camera preset. Default [`View::ThreeQuarter`].
+    pub view: View,
+    /// Draw the reference hand as a red ghost. Default true.
+    pub reference_overlay: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            width: 640,
+            height: 480,
+            view: View::ThreeQuarter,
+            reference_overlay: true,
+        }
+    }
+}
+
+/// A rendered image: rows top to bottom, RGBA, 8 bits sRGB.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// `width * height * 4` bytes.
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    /// The image as a PNG file's bytes.
+    pub fn to_png(&self) -> Result<Vec<u8>> {
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
+            enc.set_color(png::ColorType::Rgba);
+            enc.set_depth(png::BitDepth::Eight);
+            enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+            let mut w = enc.write_header().context("PNG encoder")?;
+            w.write_image_data(&self.rgba).context("PNG encoder")?;
+        }
+        Ok(out)
+    }
+}
+
+impl Renderer {
+    /// Renders `scene` from `camera` at `opts`' size, with the reference ghost if asked.
+    pub fn render(
+        &mut self,
+        scene: &SceneState,
+        camera: &Camera,
+        opts: &RenderOptions,
+    ) -> Result<Image> {
+        let list = draw::DrawList::of(scene, camera, opts.reference_overlay);
+        self.draw(&list, camera, opts.width, opts.height)
+    }
+}
+
+/// What a render took.
+#[derive(Debug, Clone)]
+pub struct RenderStats {
+    /// Frames rendered.
+    pub frames: usize,
+    /// Seconds spent rendering (draw and read-back), all frames.
+    pub render_seconds: f64,
+    /// Seconds spent encoding and writing the file.
+    pub encode_seconds: f64,
+    /// Where it was written.
+    pub path: PathBuf,
+}
+
+impl RenderStats {
+    /// Mean render time of one frame, s.
+    pub fn seconds_per_frame(&self) -> f64 {
+        self.render_seconds / self.frames.max(1) as f64
+    }
+}
+
+/// Renders `scene` (framed on itself) and writes it to `dest` as a PNG, atomically.
+pub fn render_png(
+    renderer: &mut Renderer,
+    scene: &SceneState,
+    opts: &RenderOptions,
+    dest: &Path,
+) -> Result<RenderStats> {
+    let camera = Camera::frame(
+        opts.view,
+        std::slice::from_ref(scene),
+        opts.width,
+        opts.height,
+        opts.reference_overlay,
+    );
+    let t = Instant::now();
+    let img = renderer.render(scene, &camera, opts)?;
+    let render_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let staged = Staged::with_bytes(dest, &img.to_png()?)?;
+    let path = staged.commit()?;
+    Ok(RenderStats {
+        frames: 1,
+        render_seconds,
+        encode_seconds: t.elapsed().as_secs_f64(),
+        path,
+    })
+}
+
+/// Renders every `every`-th frame of `frames` (the last one always included) with one camera
+/// framing them all, and writes them to `dest` as a looping GIF played at the episode's own
+/// pace, atomically.
+pub fn render_gif(
+    renderer: &mut Renderer,
+    frames: &[SceneState],
+    every: usize,
+    opts: &RenderOptions,
+    dest: &Path,
+) -> Result<RenderStats> {
+    if frames.is_empty() {
+        bail!("no frames to render");
+    }
+    if every == 0 {
+        bail!("--every must be at least 1");
+    }
+    let (w, h) = (opts.width, opts.height);
+    if w > u32::from(u16::MAX) || h > u32::from(u16::MAX) {
+        bail!("image size {w}x{h}: a GIF's sides are at most 65535 pixels");
+    }
+    let mut picks: Vec<usize> = (0..frames.len()).step_by(every).collect();
+    if picks.last() != Some(&(frames.len() - 1)) {
+        picks.push(frames.len() - 1);
+    }
+    // the episode's control step, s (30 Hz by default), times `every`, in hundredths
+    let dt = match frames {
+        [a, b, ..] if b.time > a.time => b.time - a.time,
+        _ => 1.0 / 30.0,
+    };
+    let delay = ((100.0 * dt * every as f64).round() as u16).max(2);
+    let camera = Camera::frame(opts.view, frames, w, h, opts.reference_overlay);
+    let staged = Staged::new(dest)?;
+    let file = std::fs::File::create(staged.path())
+        .with_context(|| format!("{}: cannot write", dest.display()))?;
+    let mut enc = gif::Encoder::new(BufWriter::new(file), w as u16, h as u16, &[])
+        .with_context(|| format!("{}: GIF encoder", dest.display()))?;
+    enc.set_repeat(gif::Repeat::Infinite)
+        .context("GIF encoder")?;
+    let (mut render_seconds, mut encode_seconds) = (0.0, 0.0);
+    for &i in &picks {
+        let t = Instant::now();
+        let mut img = renderer.render(&frames[i], &camera, opts)?;
+        render_seconds += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        // speed 10: NeuQuant's default trade of quality for time
+        let mut frame = gif::Frame::from_rgba_speed(w as u16, h as u16, &mut img.rgba, 10);
+        frame.delay = delay;
+        enc.write_frame(&frame)
+            .with_context(|| format!("{}: cannot write", dest.display()))?;
+        encode_seconds += t.elapsed().as_secs_f64();
+    }
+    let t = Instant::now();
+    let mut out = enc
+        .into_inner()
+        .with_context(|| format!("{}: cannot write", dest.display()))?;
+    out.flush()
+        .with_context(|| format!("{}: cannot write", dest.display()))?;
+    out.get_ref()
+        .sync_all()
+        .with_context(|| format!("{}: cannot write", dest.display()))?;
+    drop(out);
+    let path = staged.commit()?;
+    Ok(RenderStats {
+        frames: picks.len(),
+        render_seconds,
+        encode_seconds: encode_seconds + t.elapsed().as_secs_f64(),
+        path,
+    })
+}
+
+/// An image size, `WIDTHxHEIGHT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Size {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+}
+
+impl std::str::FromStr for Size {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Size, String> {
+        let bad = || format!("expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {s:?}");
+        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        let (width, height) = (
+            w.trim().parse::<u32>().map_err(|_| bad())?,
+            h.trim().parse::<u32>().map_err(|_| bad())?,
+        );
+        if width == 0 || height == 0 || width > 8192 || height > 8192 {
+            return Err(format!("each side must be 1 to 8192 pixels, got {s:?}"));
+        }
+        Ok(Size { width, height })
+    }
+}
+
+/// Arguments of `vgrasp render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// A run folder (its policy.json and config.toml) to drive the hand.
+    #[arg(long, conflicts_with_all = ["policy", "reference"])]
+    pub run: Option<PathBuf>,
+    /// A policy file to drive the hand (default: the bundled policy).
+    #[arg(long, conflicts_with = "reference")]
+    pub policy: Option<PathBuf>,
+    /// Play this reference motion through the physics instead of a policy (a proportional
+    /// tracker, gain 8/s); without it the policy runs on the bundled reference.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Object: sphere, cube or cylinder.
+    #[arg(long, default_value = "sphere")]
+    pub object: String,
+    /// Size factor λ (> 0).
+    #[arg(long, default_value_t = 0.75, allow_negative_numbers = true)]
+    pub lambda: f64,
+    /// Hand: normal, long, short, irregular, or a spec TOML (default: the run's, else normal).
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Camera preset.
+    #[arg(long, value_enum, default_value_t = View::ThreeQuarter)]
+    pub view: View,
+    /// Image size, WIDTHxHEIGHT pixels.
+    #[arg(long, default_value = "640x480")]
+    pub size: Size,
+    /// PNG only: the step to render (0 is the reset; default: the last, the grasp).
+    #[arg(long, conflicts_with = "every")]
+    pub frame: Option<usize>,
+    /// GIF only: keep every K-th step (the last is always kept). Default 1.
+    #[arg(long)]
+    pub every: Option<usize>,
+    /// Leave out the red reference hand.
+    #[arg(long)]
+    pub no_reference_overlay: bool,
+    /// Output image: .png (one frame) or .gif (the episode).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// The output formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Png,
+    Gif,
+}
+
+/// Runs `vgrasp render`.
+pub fn run(args: &RenderArgs) -> Result<()> {
+    // every argument is checked before anything runs or is written
+    let ext = args
+        .output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let format = match ext.as_deref() {
+        Some("png") => Format::Png,
+        Some("gif") => Format::Gif,
+        _ => bail!(
+            "{}: unknown image format (expected a .png or .gif file name)",
+            args.output.display()
+        ),
+    };
+    if format == Format::Gif && args.frame.is_some() {
+        bail!("--frame picks the frame of a PNG; a GIF has the whole episode (see --every)");
+    }
+    if format == Format::Png && args.every.is_some() {
+        bail!("--every subsamples a GIF; a PNG has one frame (see --frame)");
+    }
+    let every = args.every.unwrap_or(1);
+    if every == 0 {
+        bail!("--every must be at least 1");
+    }
+    if !(args.lambda.is_finite() && args.lambda > 0.0) {
+        bail!("--lambda must be a number > 0, got {}", args.lambda);
+    }
+    let kind: ObjectKind = args.object.parse()?;
+    if let Some(dir) = args.output.parent().filter(|p| !p.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        bail!(
+            "{}: the folder {} does not exist",
+            args.output.display(),
+            dir.display()
+        );
+    }
+
+    let loaded = match &args.reference {
+        Some(_) => None,
+        None => Some(load_policy(args.run.as_deref(), args.policy.as_deref())?),
+    };
+    let cfg = loaded
+        .as_ref()
+        .map_or_else(RunConfig::default, |l| l.config.clone());
+    let ref_path = args
+        .reference
+        .clone()
+        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
+    let reference = load_reference(&ref_path)?;
+    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
+    let spec = hand_spec(&hand)?;
+    let mut env = GraspEnv::new(cfg.env.clone(), spec, &reference)?;
+    env.set_object(kind, args.lambda)?;
+    let driver = match &loaded {
+        Some(l) => Driver::Policy {
+            policy: &l.policy,
+            max_vel: cfg.env.max_joint_velocity,
+        },
+        None => Driver::Track { gain: 8.0 },
+    };
+
+    let t = Instant::now();
+    let mut renderer = Renderer::new()?;
+    let init = t.elapsed().as_secs_f64();
+    let episode = run_episode(&mut env, &driver, args.seed, true)?;
+    let frames = &episode.frames;
+    if let Ok(p) = std::env::var("VGRASP_DUMP") {
+        std::fs::write(p, serde_json::to_string(&frames.last())?)?;
+    }
+    let opts = RenderOptions {
+        width: args.size.width,
+        height: args.size.height,
+        view: args.view,
+        reference_overlay: !args.no_reference_overlay,
+    };
+    let source = match (&loaded, &args.reference) {
+        (Some(l), _) => format!("policy {}", l.path.display()),
+        (None, Some(r)) => format!("reference {} (tracked)", r.display()),
+        (None, None) => unreachable!("a policy when there is no reference"),
+    };
+    let stats = match format {
+        Format::Png => {
+            let last = frames.len() - 1;
+            let i = args.frame.unwrap_or(last);
+            if i > last {
+                bail!("--frame {i}: the episode has steps 0 to {last}");
+            }
+            render_png(&mut renderer, &frames[i], &opts, &args.output)?
+        }
+        Format::Gif => render_gif(&mut renderer, frames, every, &opts, &args.output)?,
+    };
+    #[allow(clippy::print_stderr)]
+    {
+        eprintln!(
+            "{source}, {} lambda {}, hand {hand}: Sim {:.1} %, {} steps",
+            kind.name(),
+            args.lambda,
+            100.0 * episode.info.sim,
+            frames.len() - 1,
+        );
+        eprintln!(
+            "rendered {} frame{} at {}x{} ({} view, {}x MSAA) on {}: {:.1} ms a frame \
+             (device set-up {:.2} s, encoding {:.2} s); wrote {}",
+            stats.frames,
+            if stats.frames == 1 { "" } else { "s" },
+            opts.width,
+            opts.height,
+            opts.view,
+            renderer.samples(),
+            renderer.adapter(),
+            1e3 * stats.seconds_per_frame(),
+            init,
+            stats.encode_seconds,
+            stats.path.display()
+        );
+    }
+    Ok(())
+}
