@@ -156,3 +156,108 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// Arguments of `vgrasp bench train`.
+#[derive(Debug, Args)]
+pub struct TrainBenchArgs {
+    /// Env steps of our training run (learning included).
+    #[arg(long, default_value_t = 115_200)]
+    pub steps: u64,
+    /// Settings file (default: the bundled policy's settings).
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
+    /// The MuJoCo + SB3 anchor folder (`bench_sb3.py`, `gym_env.py`, `hand.xml`): runs its
+    /// best PPO configuration in the same invocation and reports the ratio.
+    #[arg(long)]
+    pub sb3: Option<std::path::PathBuf>,
+    /// Python with mujoco, stable-baselines3 and gymnasium, for `--sb3`.
+    #[arg(long, default_value = "python3")]
+    pub python: String,
+    /// Env steps of the SB3 run.
+    #[arg(long, default_value_t = 114_688)]
+    pub sb3_steps: u64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Our end-to-end training throughput, env steps/s, over `steps` steps of a fresh run.
+fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<(f64, u64)> {
+    let reference = crate::learn::load_reference(&crate::learn::asset(
+        crate::learn::DEFAULT_REFERENCE,
+    ))?;
+    let spec = crate::learn::hand_spec(&cfg.hand)?;
+    let mut ppo_cfg = cfg.ppo.clone();
+    ppo_cfg.total_timesteps = steps;
+    let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
+    let mut env = crate::learn::PoolEnv::new(pool, cfg.env.max_joint_velocity);
+    let mut ppo = vg_ppo::Ppo::new(ppo_cfg, vg_ppo::EnvDims::of(&env), cfg.seed)?;
+    let start = Instant::now();
+    while !ppo.is_finished() {
+        ppo.iterate(&mut env)?;
+    }
+    Ok((
+        ppo.global_step() as f64 / start.elapsed().as_secs_f64(),
+        ppo.global_step(),
+    ))
+}
+
+/// Runs `vgrasp bench train`.
+pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
+    use anyhow::Context as _;
+    let path = args
+        .config
+        .clone()
+        .unwrap_or_else(|| crate::learn::asset("assets/policy/sphere.config.toml"));
+    let cfg: crate::learn::RunConfig = crate::fsutil::read_toml(&path)?;
+    let (ours, steps) = our_training_sps(&cfg, args.steps)?;
+    let mut sb3 = None;
+    if let Some(dir) = &args.sb3 {
+        // the anchor folder may be read-only: run a copy
+        let tmp = tempfile::tempdir()?;
+        for f in ["bench_sb3.py", "gym_env.py", "hand.xml"] {
+            std::fs::copy(dir.join(f), tmp.path().join(f))
+                .with_context(|| format!("{}: cannot copy {f}", dir.display()))?;
+        }
+        let json = tmp.path().join("sb3.json");
+        let status = std::process::Command::new(&args.python)
+            .current_dir(tmp.path())
+            .args(["bench_sb3.py", "ppo", "--vec", "dummy", "--n-steps", "2048"])
+            .args(["--batch-size", "512", "--torch-threads", "1", "--timesteps"])
+            .arg(args.sb3_steps.to_string())
+            .arg("--json")
+            .arg(&json)
+            .status()
+            .with_context(|| format!("cannot run {}", args.python))?;
+        anyhow::ensure!(status.success(), "bench_sb3.py failed: {status}");
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json)?)?;
+        let r = v["results"]["env_steps_per_s"]
+            .as_f64()
+            .or_else(|| v["results"][0]["env_steps_per_s"].as_f64())
+            .with_context(|| format!("{}: no env_steps_per_s in {v}", json.display()))?;
+        sb3 = Some(r);
+    }
+    let report = serde_json::json!({
+        "ours_env_steps_per_second": ours,
+        "ours_steps": steps,
+        "agents": cfg.agents,
+        "sb3_env_steps_per_second": sb3,
+        "ratio": sb3.map(|s| ours / s),
+    });
+    #[allow(clippy::print_stdout)]
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "ours: {steps} env steps, {ours:.0} env steps/s end-to-end ({} envs, learning included)",
+            cfg.agents
+        );
+        if let Some(s) = sb3 {
+            println!(
+                "SB3 PPO + MuJoCo (DummyVecEnv 8, n-steps 2048, batch 512): {s:.0} env steps/s; ours / SB3 = {:.2}x",
+                ours / s
+            );
+        }
+    }
+    Ok(())
+}

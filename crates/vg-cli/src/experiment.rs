@@ -52,14 +52,14 @@ pub struct PaperArgs {
 
 /// Where an evaluation row comes from and what the paper reported for it.
 #[derive(Debug, Clone, Serialize)]
-struct Row {
-    case: String,
-    paper_sim: Option<f64>,
-    paper_eta: Option<f64>,
-    target_sim: Option<f64>,
-    target_eta: Option<f64>,
-    ours: EvalSummary,
-    baseline: Option<EvalSummary>,
+pub(crate) struct Row {
+    pub(crate) case: String,
+    pub(crate) paper_sim: Option<f64>,
+    pub(crate) paper_eta: Option<f64>,
+    pub(crate) target_sim: Option<f64>,
+    pub(crate) target_eta: Option<f64>,
+    pub(crate) ours: EvalSummary,
+    pub(crate) baseline: Option<EvalSummary>,
 }
 
 #[derive(Debug, Serialize)]
@@ -393,7 +393,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
     o
 }
 
-fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
+pub(crate) fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
     let x = |r: &Row| r.ours.lambda;
     let series = |f: &dyn Fn(&EvalSummary) -> f64| -> Vec<Curve> {
         vec![
@@ -430,7 +430,7 @@ fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
+pub(crate) fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
     let panel = |title: &str, f: &dyn Fn(&EvalSummary) -> f64| Panel {
         title: format!("{title} by hand (0 normal, 1 long, 2 short, 3 irregular)"),
         x_label: "hand".into(),

@@ -7,6 +7,7 @@ mod export;
 mod fsutil;
 mod learn;
 mod plot;
+mod plotcmd;
 mod pose;
 mod reconstruct;
 mod record;
@@ -42,6 +43,9 @@ enum Command {
     /// Benchmarks (`vgrasp bench physics`).
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Plots: an evaluation sweep over λ and hands, or one episode's joint angles.
+    #[command(subcommand)]
+    Plot(plotcmd::PlotCommand),
     /// The paper's experiments (`vgrasp experiment paper`).
     #[command(subcommand)]
     Experiment(ExperimentCommand),
@@ -68,6 +72,9 @@ enum ExperimentCommand {
 enum BenchCommand {
     /// Physics steps/s of the hand on one core, and the env pool's control steps/s.
     Physics(bench::PhysicsArgs),
+    /// End-to-end training throughput (learning included), optionally against SB3 + MuJoCo in
+    /// the same run.
+    Train(bench::TrainBenchArgs),
 }
 
 /// Arguments of `vgrasp pose`.
@@ -141,6 +148,8 @@ fn main() -> ExitCode {
         Command::Train(args) => learn::train(&args, !cli.quiet),
         Command::Eval(args) => learn::eval(&args),
         Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),
+        Command::Bench(BenchCommand::Train(args)) => bench::run_train(&args),
+        Command::Plot(cmd) => plotcmd::run(&cmd),
         Command::Experiment(ExperimentCommand::Paper(args)) => experiment::paper(&args, !cli.quiet),
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
         Command::Render(args) => render::run(&args),
