@@ -191,11 +191,14 @@ fn reference_bvh_round_trips_through_reconstruct() {
     }
 }
 
+/// Per child frame, its translation at every frame, m.
+type Translations = BTreeMap<String, Vec<[f64; 3]>>;
+
 /// The `/joints` simulated angles and `/tf` link translations of an `eval --record` file.
-fn recorded(path: &Path) -> (Vec<Vec<f64>>, BTreeMap<String, Vec<[f64; 3]>>) {
+fn recorded(path: &Path) -> (Vec<Vec<f64>>, Translations) {
     let bytes = std::fs::read(path).unwrap();
     let mut joints = Vec::new();
-    let mut tf: BTreeMap<String, Vec<[f64; 3]>> = BTreeMap::new();
+    let mut tf = Translations::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();

@@ -9,7 +9,17 @@ fn train_then_eval_a_tiny_run() {
     ok(
         d,
         &[
-            "train", "--steps", "1440", "--agents", "8", "--seed", "3", "--out", "run",
+            "train",
+            "--steps",
+            "1440",
+            "--agents",
+            "8",
+            "--seed",
+            "3",
+            "--out",
+            "run",
+            "--record",
+            "eval.mcap",
         ],
     );
     for f in [
@@ -17,9 +27,12 @@ fn train_then_eval_a_tiny_run() {
         "metrics.csv",
         "policy.json",
         "checkpoint.json",
+        "curves.png",
     ] {
         assert!(d.join("run").join(f).is_file(), "{f} is written");
     }
+    let mcap = std::fs::read(d.join("eval.mcap")).unwrap();
+    assert!(mcap.starts_with(b"\x89MCAP0\r\n"), "an MCAP file");
     let csv = std::fs::read_to_string(d.join("run/metrics.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for col in [
@@ -120,4 +133,200 @@ fn bench_physics_json() {
     assert!(v["pool_steps_per_second"]["1"].as_f64().unwrap() > 0.0);
     assert!(v["pool_steps_per_second"]["2"].as_f64().unwrap() > 0.0);
     assert!((v["dt"].as_f64().unwrap() - 1.0 / 120.0).abs() < 1e-12);
+}
+
+fn metrics_steps(path: &std::path::Path) -> Vec<f64> {
+    let csv = std::fs::read_to_string(path).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "charts/global_step")
+        .unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap())
+        .collect()
+}
+
+#[test]
+fn ctrl_c_saves_a_checkpoint_and_resume_finishes_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 20 updates of 8 x 90 steps: long enough to interrupt after the first
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_vgrasp"))
+        .args(["train", "--steps", "14400", "--agents", "8", "--seed", "3"])
+        .args(["--out", "run", "--quiet"])
+        .current_dir(d)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ckpt = d.join("run/checkpoint.json");
+    let t0 = std::time::Instant::now();
+    while !ckpt.is_file() {
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "says how to continue: {err}");
+    assert!(
+        !d.join("run/policy.json").exists(),
+        "an interrupted run has no final policy"
+    );
+    assert!(
+        d.join("run/curves.png").is_file(),
+        "curves are drawn on interrupt too"
+    );
+    let before = metrics_steps(&d.join("run/metrics.csv"));
+    assert!(!before.is_empty() && before.len() < 20, "{before:?}");
+    // a resumed run refuses other settings
+    let e = fails(d, &["train", "--out", "run", "--resume", "--seed", "4"]);
+    assert!(e.contains("--resume"), "{e}");
+    // it continues where it stopped and finishes the budget
+    ok(d, &["train", "--out", "run", "--resume"]);
+    assert!(d.join("run/policy.json").is_file());
+    let after = metrics_steps(&d.join("run/metrics.csv"));
+    assert_eq!(after.len(), 20, "one row per update over both sessions");
+    assert_eq!(&after[..before.len()], &before[..]);
+    assert!(after.windows(2).all(|w| w[1] - w[0] == 720.0), "{after:?}");
+    assert_eq!(*after.last().unwrap(), 14400.0);
+    // nothing to resume from is a clear error
+    let e = fails(d, &["train", "--out", "other", "--resume"]);
+    assert!(e.contains("checkpoint"), "{e}");
+}
+
+#[test]
+fn eval_baseline_and_jitter_make_different_episodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["eval", "--baseline", "--episodes", "3", "--json"];
+        args.extend_from_slice(extra);
+        let out = crate::vgrasp(d, &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let v = run(&["--lambda", "0.3"]);
+    assert_eq!(v["policy"], "baseline: reference feedforward");
+    // a small sphere leaves the reference free: its playback is the reference
+    assert!(v["sim"].as_f64().unwrap() > 0.95, "{v}");
+    let etas: Vec<f64> = v["per_episode"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["eta"].as_f64().unwrap())
+        .collect();
+    assert!(
+        etas[0] != etas[1] || etas[1] != etas[2],
+        "jitter moves the object: {etas:?}"
+    );
+    let v = run(&["--lambda", "0.3", "--jitter", "0"]);
+    let eps = v["per_episode"].as_array().unwrap();
+    assert_eq!(eps[0], eps[1], "no jitter, identical episodes");
+}
+
+#[test]
+fn experiment_paper_writes_its_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let policy = root().join("assets/policy/sphere.json");
+    ok(
+        d,
+        &[
+            "experiment",
+            "paper",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--no-ablation",
+            "--episodes",
+            "1",
+            "--out",
+            "paper",
+        ],
+    );
+    let md = std::fs::read_to_string(d.join("paper/results.md")).unwrap();
+    for s in [
+        "Table 3",
+        "Table 4",
+        "Fig. 13",
+        "86.24%",
+        "76.10%",
+        "irregular",
+    ] {
+        assert!(md.contains(s), "{s} in the report");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("paper/results.json")).unwrap()).unwrap();
+    assert_eq!(v["shape"].as_array().unwrap().len(), 3);
+    assert_eq!(v["size"].as_array().unwrap().len(), 3);
+    assert_eq!(v["sweep"].as_array().unwrap().len(), 13);
+    assert_eq!(v["retargeting"].as_array().unwrap().len(), 4);
+    for f in ["size_sweep.png", "retargeting.png"] {
+        let bytes = std::fs::read(d.join("paper").join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+}
+
+#[test]
+fn plots_of_a_sweep_and_of_joint_angles() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        d,
+        &[
+            "plot",
+            "sweep",
+            "--lambdas",
+            "0.5:0.7:0.2",
+            "--hands",
+            "normal,long",
+            "--episodes",
+            "1",
+            "-o",
+            "s.svg",
+        ],
+    );
+    let svg = std::fs::read_to_string(d.join("s.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("hold success"));
+    assert!(d.join("s.hands.svg").is_file());
+    ok(d, &["plot", "joints", "-o", "j.png"]);
+    assert_eq!(&std::fs::read(d.join("j.png")).unwrap()[1..4], b"PNG");
+    let e = fails(d, &["plot", "joints", "-o", "j.jpg"]);
+    assert!(e.contains("j.jpg"), "{e}");
+    let e = fails(
+        d,
+        &["plot", "sweep", "--lambdas", "1:0.5:0.1", "-o", "x.png"],
+    );
+    assert!(e.contains("--lambdas"), "{e}");
+    assert!(!d.join("x.png").exists() && !d.join("j.jpg").exists());
+}
+
+#[test]
+fn bench_train_reports_our_throughput() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = crate::vgrasp(
+        dir.path(),
+        &[
+            "bench", "train", "--steps", "1440", "--agents", "8", "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["ours_env_steps_per_second"].as_f64().unwrap() > 0.0);
+    assert!(v["ours_steps"].as_u64().unwrap() >= 1440);
+    assert!(v["ratio"].is_null(), "no SB3 run without --sb3");
 }

@@ -4,6 +4,7 @@ mod export;
 mod learn;
 mod reconstruct;
 mod record;
+mod render;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -166,6 +166,9 @@ pub struct TrainBenchArgs {
     /// Settings file (default: the bundled policy's settings).
     #[arg(long)]
     pub config: Option<std::path::PathBuf>,
+    /// Parallel environments (default: the settings file's).
+    #[arg(long)]
+    pub agents: Option<usize>,
     /// The MuJoCo + SB3 anchor folder (`bench_sb3.py`, `gym_env.py`, `hand.xml`): runs its
     /// best PPO configuration in the same invocation and reports the ratio.
     #[arg(long)]
@@ -183,9 +186,8 @@ pub struct TrainBenchArgs {
 
 /// Our end-to-end training throughput, env steps/s, over `steps` steps of a fresh run.
 fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<(f64, u64)> {
-    let reference = crate::learn::load_reference(&crate::learn::asset(
-        crate::learn::DEFAULT_REFERENCE,
-    ))?;
+    let reference =
+        crate::learn::load_reference(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))?;
     let spec = crate::learn::hand_spec(&cfg.hand)?;
     let mut ppo_cfg = cfg.ppo.clone();
     ppo_cfg.total_timesteps = steps;
@@ -209,7 +211,11 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         .config
         .clone()
         .unwrap_or_else(|| crate::learn::asset("assets/policy/sphere.config.toml"));
-    let cfg: crate::learn::RunConfig = crate::fsutil::read_toml(&path)?;
+    let mut cfg: crate::learn::RunConfig = crate::fsutil::read_toml(&path)?;
+    if let Some(a) = args.agents {
+        anyhow::ensure!(a > 0, "--agents must be at least 1");
+        cfg.agents = a;
+    }
     let (ours, steps) = our_training_sps(&cfg, args.steps)?;
     let mut sb3 = None;
     if let Some(dir) = &args.sb3 {

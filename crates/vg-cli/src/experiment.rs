@@ -110,6 +110,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
                 config: Some(config.clone()),
                 out: out.clone(),
                 resume: false,
+                record: None,
             },
             progress,
         )?;

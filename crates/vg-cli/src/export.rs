@@ -622,7 +622,6 @@ pub fn hand_glb(anim: &HandAnimation) -> Result<Vec<u8>> {
     };
     b.root.asset.generator = Some(format!("vgrasp {}", env!("CARGO_PKG_VERSION")));
     let skin = b.material("skin", [0.91, 0.76, 0.64, 1.0]);
-    let object_mat = b.material("object", [0.45, 0.55, 0.75, 1.0]);
 
     // (name, mesh, poses) of every body
     let mut bodies: Vec<(String, json::Index<json::Mesh>, Vec<Isometry3<f64>>)> = Vec::new();
@@ -655,7 +654,8 @@ pub fn hand_glb(anim: &HandAnimation) -> Result<Vec<u8>> {
             ObjectKind::Cube => m.cuboid(h),
             ObjectKind::Cylinder => m.cylinder(h[0], h[1]),
         }
-        let mesh = b.mesh(&m, object_mat, "object");
+        let material = b.material("object", [0.45, 0.55, 0.75, 1.0]);
+        let mesh = b.mesh(&m, material, "object");
         bodies.push(("object".into(), mesh, poses.clone()));
     }
 

@@ -195,6 +195,10 @@ pub struct TrainArgs {
     /// settings options are refused). The envs start new episodes.
     #[arg(long)]
     pub resume: bool,
+    /// After training, evaluate the policy on one episode per object (the middle of the
+    /// λ range, deterministic) and record them to this MCAP file (opens in Foxglove).
+    #[arg(long, value_name = "OUT.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 fn resolve(args: &TrainArgs) -> Result<RunConfig> {
@@ -326,6 +330,9 @@ pub fn plot_curves(runs: &[(String, PathBuf)], title: &str, out: &Path) -> Resul
 /// Runs `vgrasp train`.
 pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     let ckpt_path = args.out.join("checkpoint.json");
+    if let Some(p) = &args.record {
+        crate::record::check_output(p)?;
+    }
     let cfg = if args.resume {
         let given = args.config.is_some()
             || args.object.is_some()
@@ -466,6 +473,43 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         std::process::exit(130);
     }
     ppo.save(args.out.join("policy.json"))?;
+    if let Some(path) = &args.record {
+        let policy = vg_ppo::Policy::load_for(args.out.join("policy.json"), OBS_DIM, ACT_DIM)?;
+        let driver = crate::episode::Driver::Policy {
+            policy: &policy,
+            max_vel: cfg.env.max_joint_velocity,
+        };
+        let [lo, hi] = cfg.env.object.lambda_range;
+        let mut runs = Vec::new();
+        for &kind in &cfg.env.object.kinds {
+            let case = EvalCase {
+                env: &cfg.env,
+                hand: &cfg.hand,
+                reference: &reference,
+                kind,
+                lambda: 0.5 * (lo + hi),
+                jitter: 0.0,
+                episodes: 1,
+                seed: cfg.seed,
+            };
+            let label = args.out.display().to_string();
+            runs.extend(evaluate(&case, &driver, &label, true)?.1);
+        }
+        let episodes: Vec<_> = runs
+            .iter()
+            .map(crate::record::RecordedEpisode::from)
+            .collect();
+        let s = crate::record::write_mcap(path, &episodes)?;
+        #[allow(clippy::print_stderr)]
+        {
+            eprintln!(
+                "recorded {} evaluation episodes ({} frames) to {}",
+                s.episodes,
+                s.frames,
+                path.display()
+            );
+        }
+    }
     #[allow(clippy::print_stderr)]
     {
         eprintln!(

@@ -51,7 +51,11 @@ pub struct SweepArgs {
     #[arg(long, default_value = "0.2:1.4:0.1")]
     lambdas: String,
     /// Hands for the morphology panel (at --lambda).
-    #[arg(long, value_delimiter = ',', default_value = "normal,long,short,irregular")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "normal,long,short,irregular"
+    )]
     hands: Vec<String>,
     /// λ of the morphology panel.
     #[arg(long, default_value_t = 0.75)]
@@ -144,7 +148,12 @@ fn sweep(a: &SweepArgs) -> Result<()> {
             seed: s.seed,
         };
         let (ours, _) = evaluate(&case(&lp.config.env), &driver, &label, false)?;
-        let (base, _) = evaluate(&case(&base_env), &Driver::Zero, "reference feedforward", false)?;
+        let (base, _) = evaluate(
+            &case(&base_env),
+            &Driver::Zero,
+            "reference feedforward",
+            false,
+        )?;
         Ok(Row {
             case: format!("{hand} λ={lambda}"),
             paper_sim: None,
@@ -168,7 +177,11 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     draw_sweep(&rows, &a.output)?;
-    let ext = a.output.extension().and_then(|e| e.to_str()).unwrap_or("png");
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("png");
     let hands_out = a.output.with_extension(format!("hands.{ext}"));
     draw_morphology(&hands, &hands_out)?;
     #[allow(clippy::print_stderr)]
@@ -199,7 +212,10 @@ fn joints(a: &JointsArgs) -> Result<()> {
     let deg = |f: &dyn Fn(&vg_env::SceneState) -> [f64; 20]| -> Result<Motion> {
         Ok(Motion::new(
             fps,
-            run.frames.iter().map(|st| f(st).map(f64::to_degrees)).collect(),
+            run.frames
+                .iter()
+                .map(|st| f(st).map(f64::to_degrees))
+                .collect(),
         )?)
     };
     let sim = deg(&|st| st.joint_angles)?;

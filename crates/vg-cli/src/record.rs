@@ -687,3 +687,84 @@ pub mod schema {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> SceneState {
+        let reference =
+            crate::learn::load_reference(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))
+                .unwrap();
+        let mut env =
+            vg_env::GraspEnv::new(Default::default(), Default::default(), &reference).unwrap();
+        env.reset(Some(0));
+        env.scene_state().unwrap()
+    }
+
+    #[test]
+    fn episodes_are_checked_before_anything_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.mcap");
+        let mut frames = vec![scene(), scene()];
+        let steps = [StepInfo::default()];
+        let e = write_mcap(&p, &[RecordedEpisode::new(&frames, &[])]).unwrap_err();
+        assert!(
+            e.to_string().contains("episode 0: 2 frames for 0 steps"),
+            "{e}"
+        );
+        let e = write_mcap(&p, &[RecordedEpisode::new(&frames, &steps)]).unwrap_err();
+        assert!(e.to_string().contains("must increase"), "{e}");
+        let e = write_mcap(&p, &[]).unwrap_err();
+        assert!(e.to_string().contains("no episodes"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+
+        frames[1].time = 1.0 / 30.0;
+        frames[1].step = 1;
+        let eps = [RecordedEpisode::new(&frames, &steps); 2];
+        let s = write_mcap(&p, &eps).unwrap();
+        assert_eq!((s.episodes, s.frames, s.messages), (2, 4, 4 * 4 + 2));
+        assert_eq!(s.episode_start_s.len(), 2);
+        assert_eq!(s.episode_start_s[0], 0.0);
+        assert!((s.episode_start_s[1] - (1.0 / 30.0 + EPISODE_GAP_S)).abs() < 1e-9);
+        assert_eq!(s.bytes, std::fs::metadata(&p).unwrap().len());
+        let bytes = std::fs::read(&p).unwrap();
+        let times: Vec<u64> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .filter(|m| m.channel.topic == "/scene")
+            .map(|m| m.log_time)
+            .collect();
+        assert_eq!(times, [0, 33_333_333, 1_033_333_333, 1_066_666_666]);
+    }
+
+    #[test]
+    fn schemas_describe_what_is_written() {
+        let f = scene();
+        let msg = scene_update(&f, 0, 0);
+        let schema = schema::scene_update();
+        let entity = &schema["properties"]["entities"]["items"];
+        for e in msg["entities"].as_array().unwrap() {
+            for key in entity["required"].as_array().unwrap() {
+                assert!(
+                    e.get(key.as_str().unwrap()).is_some(),
+                    "{key} of {}",
+                    e["id"]
+                );
+            }
+            for key in e.as_object().unwrap().keys() {
+                assert!(
+                    entity["properties"].get(key).is_some(),
+                    "{key} is described"
+                );
+            }
+        }
+        for (topic, name) in TOPICS {
+            assert_eq!(schema::for_name(name)["title"], name, "{topic}");
+        }
+        let j = joints(&f, 0, 0);
+        for key in j.as_object().unwrap().keys() {
+            assert!(schema::joints()["properties"].get(key).is_some(), "{key}");
+        }
+    }
+}

@@ -130,7 +130,7 @@ impl Renderer {
                 .flags
                 .sample_count_supported(WANTED_SAMPLES)
         };
-        let samples = if std::env::var("XX_SAMPLES").is_ok() { 1 } else if multisampled(COLOR_FORMAT) && multisampled(DEPTH_FORMAT) {
+        let samples = if multisampled(COLOR_FORMAT) && multisampled(DEPTH_FORMAT) {
             WANTED_SAMPLES
         } else {
             1

@@ -11,6 +11,7 @@
 //! [`Renderer`] holds one device (a GPU when there is one, else llvmpipe on the CPU) and is
 //! reused across frames; [`render_png`] and [`render_gif`] render and write atomically.
 
+mod anim;
 mod draw;
 mod gpu;
 mod mesh;
@@ -199,41 +200,51 @@ pub fn render_gif(
     };
     let delay = ((100.0 * dt * every as f64).round() as u16).max(2);
     let camera = Camera::frame(opts.view, frames, w, h, opts.reference_overlay);
+    let write_err = || format!("{}: cannot write", dest.display());
     let staged = Staged::new(dest)?;
-    let file = std::fs::File::create(staged.path())
-        .with_context(|| format!("{}: cannot write", dest.display()))?;
-    let mut enc = gif::Encoder::new(BufWriter::new(file), w as u16, h as u16, &[])
-        .with_context(|| format!("{}: GIF encoder", dest.display()))?;
-    enc.set_repeat(gif::Repeat::Infinite)
-        .context("GIF encoder")?;
-    let (mut render_seconds, mut encode_seconds) = (0.0, 0.0);
-    for &i in &picks {
+    let file = std::fs::File::create(staged.path()).with_context(write_err)?;
+    // the first and last frames (the open hand and the grasp) give the palette
+    let mut render_seconds = 0.0;
+    let mut render = |i: usize, renderer: &mut Renderer| -> Result<Image> {
         let t = Instant::now();
-        let mut img = renderer.render(&frames[i], &camera, opts)?;
+        let img = renderer.render(&frames[i], &camera, opts)?;
         render_seconds += t.elapsed().as_secs_f64();
+        Ok(img)
+    };
+    let (first, last) = (picks[0], picks[picks.len() - 1]);
+    let first_img = render(first, renderer)?;
+    let last_img = if last == first {
+        first_img.clone()
+    } else {
+        render(last, renderer)?
+    };
+    let mut encode_seconds = 0.0;
+    let t = Instant::now();
+    let mut enc = anim::GifWriter::new(BufWriter::new(file), &[&first_img, &last_img])?;
+    encode_seconds += t.elapsed().as_secs_f64();
+    for &i in &picks {
+        let img = if i == first {
+            first_img.clone()
+        } else if i == last {
+            last_img.clone()
+        } else {
+            render(i, renderer)?
+        };
         let t = Instant::now();
-        // speed 10: NeuQuant's default trade of quality for time
-        let mut frame = gif::Frame::from_rgba_speed(w as u16, h as u16, &mut img.rgba, 10);
-        frame.delay = delay;
-        enc.write_frame(&frame)
-            .with_context(|| format!("{}: cannot write", dest.display()))?;
+        enc.frame(&img, delay).with_context(write_err)?;
         encode_seconds += t.elapsed().as_secs_f64();
     }
     let t = Instant::now();
-    let mut out = enc
-        .into_inner()
-        .with_context(|| format!("{}: cannot write", dest.display()))?;
-    out.flush()
-        .with_context(|| format!("{}: cannot write", dest.display()))?;
-    out.get_ref()
-        .sync_all()
-        .with_context(|| format!("{}: cannot write", dest.display()))?;
+    let mut out = enc.finish().with_context(write_err)?;
+    out.flush().with_context(write_err)?;
+    out.get_ref().sync_all().with_context(write_err)?;
     drop(out);
+    encode_seconds += t.elapsed().as_secs_f64();
     let path = staged.commit()?;
     Ok(RenderStats {
         frames: picks.len(),
         render_seconds,
-        encode_seconds: encode_seconds + t.elapsed().as_secs_f64(),
+        encode_seconds,
         path,
     })
 }
@@ -315,8 +326,29 @@ enum Format {
     Gif,
 }
 
+/// Mesa's Vulkan device-selection layer asks a Wayland compositor which GPU drives the display,
+/// and prints an error when there is no display at all. Headless there is nothing to select, so
+/// the layer is switched off (its own `NODEVICE_SELECT=1`) unless the user set it either way.
+fn quiet_headless_vulkan() {
+    let unset = |k: &str| std::env::var_os(k).is_none();
+    if [
+        "XDG_RUNTIME_DIR",
+        "WAYLAND_DISPLAY",
+        "DISPLAY",
+        "NODEVICE_SELECT",
+    ]
+    .into_iter()
+    .all(unset)
+    {
+        // SAFETY: `vgrasp render` calls this first, on the main thread, before it or any library
+        // starts another thread, so nothing reads the environment concurrently.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 /// Runs `vgrasp render`.
 pub fn run(args: &RenderArgs) -> Result<()> {
+    quiet_headless_vulkan();
     // every argument is checked before anything runs or is written
     let ext = args
         .output
