@@ -10,7 +10,8 @@ use crate::{fails, root, vgrasp};
 
 /// The golden scene: the committed reference (a copy of the bundled sphere grasp, so that
 /// re-making the bundled assets does not move it) played through the physics by the tracking
-/// controller onto a cylinder, its last step, three-quarter view. No trained policy is involved.
+/// controller onto a cylinder (no placement noise), its last step, three-quarter view. No
+/// trained policy is involved.
 const GOLDEN: &str = "tests/golden/track-cylinder-160x120.png";
 const GOLDEN_ARGS: &[&str] = &[
     "render",
@@ -20,6 +21,8 @@ const GOLDEN_ARGS: &[&str] = &[
     "cylinder",
     "--lambda",
     "0.75",
+    "--jitter",
+    "0",
     "--size",
     "160x120",
 ];

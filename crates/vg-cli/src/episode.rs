@@ -56,9 +56,9 @@ pub struct LoadedPolicy {
     pub path: PathBuf,
 }
 
-/// Loads `--run DIR` (its policy.json and config.toml), `--policy FILE` (with the default
-/// settings, or the `NAME.config.toml` beside `NAME.json` when there is one), or the bundled
-/// policy.
+/// Loads `--run DIR` (its policy.json and config.toml), `--policy FILE` (with the
+/// `NAME.config.toml` beside `NAME.json` when there is one, else the bundled default training
+/// settings), or the bundled policy.
 pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPolicy> {
     let (path, config) = match (run, policy) {
         (Some(run), _) => {
@@ -78,7 +78,14 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
             let cfg = if side.is_file() {
                 read_toml::<RunConfig>(&side)?
             } else {
-                RunConfig::default()
+                let default = asset(crate::learn::DEFAULT_CONFIG);
+                log::warn!(
+                    "{}: no {} beside it; using the environment settings of {}",
+                    path.display(),
+                    side.display(),
+                    default.display()
+                );
+                read_toml::<RunConfig>(&default)?
             };
             (path, cfg)
         }

@@ -23,7 +23,10 @@ pub struct PaperArgs {
     /// Output folder: runs, figures, results.json and results.md.
     #[arg(long, default_value = "runs/paper")]
     pub out: PathBuf,
-    /// Settings file for the training runs (default: the bundled policy's settings).
+    /// Where the training runs go (default: OUT/runs).
+    #[arg(long)]
+    pub runs: Option<PathBuf>,
+    /// Settings file for the training runs (default: the bundled training settings).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Environment steps per training run (default: the settings file's).
@@ -91,10 +94,11 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let config = args
         .config
         .clone()
-        .unwrap_or_else(|| asset("assets/policy/sphere.config.toml"));
+        .unwrap_or_else(|| asset(crate::learn::DEFAULT_CONFIG));
+    let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
     let mut train_seconds = Vec::new();
     let mut train_mode = |mode: &str| -> Result<PathBuf> {
-        let out = args.out.join("runs").join(mode);
+        let out = runs_dir.join(mode);
         let t = Instant::now();
         log::info!("training {mode} into {}", out.display());
         train(

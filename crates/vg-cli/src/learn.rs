@@ -19,6 +19,9 @@ use crate::fsutil::{read_toml, write_atomic};
 /// The bundled reference motion (made by `vgrasp reconstruct`, see assets/README.md).
 pub const DEFAULT_REFERENCE: &str = "assets/reference/sphere.json";
 
+/// The bundled default training settings.
+pub const DEFAULT_CONFIG: &str = "assets/config/default.toml";
+
 /// One training run's settings (`--config`, written to `config.toml` in the run folder).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
@@ -185,7 +188,8 @@ pub struct TrainArgs {
     /// Root seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Settings file (TOML: seed, agents, hand, `[env]`, `[ppo]`).
+    /// Settings file (TOML: seed, agents, hand, `[env]`, `[ppo]`; default: the bundled
+    /// assets/config/default.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Run folder.
@@ -202,10 +206,8 @@ pub struct TrainArgs {
 }
 
 fn resolve(args: &TrainArgs) -> Result<RunConfig> {
-    let mut cfg = match &args.config {
-        Some(p) => read_toml::<RunConfig>(p)?,
-        None => RunConfig::default(),
-    };
+    let path = args.config.clone().unwrap_or_else(|| asset(DEFAULT_CONFIG));
+    let mut cfg = read_toml::<RunConfig>(&path)?;
     if let Some(o) = &args.object {
         cfg.env.object.kinds = vec![o.parse::<ObjectKind>()?];
     }

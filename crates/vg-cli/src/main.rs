@@ -1,6 +1,7 @@
 //! `vgrasp`: video of a human grasp → reference motion → physics hand.
 
 mod bench;
+mod demo;
 mod episode;
 mod experiment;
 mod export;
@@ -34,6 +35,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The whole pipeline on the bundled defaults: reconstruct, evaluate on three objects,
+    /// render a PNG and a GIF, record an MCAP.
+    Demo(demo::DemoArgs),
     /// Video → per-frame 3D hand keypoints (MediaPipe Hands, offline).
     Pose(PoseArgs),
     /// Train a grasping policy with PPO.
@@ -143,6 +147,7 @@ fn main() -> ExitCode {
         .format_timestamp(None)
         .init();
     let result = match cli.command {
+        Command::Demo(args) => demo::run(&args, !cli.quiet),
         Command::Pose(args) => run_pose(&args, !cli.quiet),
         Command::Synth(args) => synth::run(&args),
         Command::Train(args) => learn::train(&args, !cli.quiet),

@@ -14,10 +14,70 @@ use super::Image;
 /// Palette index of "unchanged since the previous frame".
 const TRANSPARENT: u8 = 255;
 
+/// Colours NeuQuant learns; the rest of the 255 go to colours it serves badly.
+const LEARNT: usize = 240;
+/// A colour is served badly when its nearest palette entry is farther than this (squared,
+/// 8-bit RGB units).
+const BAD: u32 = 20 * 20;
+
+fn dist2(a: [u8; 3], b: [u8; 3]) -> u32 {
+    a.iter()
+        .zip(&b)
+        .map(|(x, y)| u32::from(x.abs_diff(*y)).pow(2))
+        .sum()
+}
+
+/// The entry of `palette` nearest to `c` and its squared distance.
+fn nearest(palette: &[[u8; 3]], c: [u8; 3]) -> (usize, u32) {
+    palette
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i, dist2(*p, c)))
+        .min_by_key(|&(_, d)| d)
+        .expect("a palette")
+}
+
+/// At most 255 colours for `rgba`: NeuQuant's, then the colours it serves worst (a small
+/// marker's few pixels, which NeuQuant's sampling can miss), most frequent first.
+fn palette(rgba: &[u8]) -> Vec<[u8; 3]> {
+    // sample factor 10 is NeuQuant's usual trade-off
+    let quant = color_quant::NeuQuant::new(10, LEARNT, rgba);
+    let mut palette: Vec<[u8; 3]> = quant
+        .color_map_rgb()
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let mut counts: HashMap<[u8; 3], u32> = HashMap::new();
+    for p in rgba.chunks_exact(4) {
+        *counts.entry([p[0], p[1], p[2]]).or_default() += 1;
+    }
+    let mut bad: Vec<([u8; 3], u32, u32)> = counts
+        .into_iter()
+        .map(|(c, n)| (c, n, nearest(&palette, c).1))
+        .filter(|&(_, _, d)| d > BAD)
+        .collect();
+    while palette.len() < usize::from(TRANSPARENT) && !bad.is_empty() {
+        // the worst served, weighted by how often it occurs (ties broken by colour, so the
+        // palette does not depend on the hash order)
+        let (at, _) = bad
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, (c, n, d))| (u64::from(*n) * u64::from(d.isqrt()), *c))
+            .expect("not empty");
+        let c = bad.swap_remove(at).0;
+        palette.push(c);
+        for e in &mut bad {
+            e.2 = e.2.min(dist2(e.0, c));
+        }
+        bad.retain(|e| e.2 > BAD);
+    }
+    palette
+}
+
 /// A GIF being written, frame by frame.
 pub struct GifWriter<W: Write> {
     enc: gif::Encoder<W>,
-    quant: color_quant::NeuQuant,
+    palette: Vec<[u8; 3]>,
     cache: HashMap<[u8; 3], u8>,
     prev: Option<Vec<u8>>,
     width: u16,
@@ -34,16 +94,15 @@ impl<W: Write> GifWriter<W> {
             .iter()
             .flat_map(|i| i.rgba.iter().copied())
             .collect();
-        // 255 colours and one transparent; sample factor 10 is NeuQuant's usual trade-off
-        let quant = color_quant::NeuQuant::new(10, 255, &pixels);
-        let mut palette = quant.color_map_rgb();
-        palette.resize(256 * 3, 0);
-        let mut enc = gif::Encoder::new(out, width, height, &palette).context("GIF encoder")?;
+        let palette = palette(&pixels);
+        let mut flat: Vec<u8> = palette.iter().flatten().copied().collect();
+        flat.resize(256 * 3, 0);
+        let mut enc = gif::Encoder::new(out, width, height, &flat).context("GIF encoder")?;
         enc.set_repeat(gif::Repeat::Infinite)
             .context("GIF encoder")?;
         Ok(GifWriter {
             enc,
-            quant,
+            palette,
             cache: HashMap::new(),
             prev: None,
             width,
@@ -58,7 +117,7 @@ impl<W: Write> GifWriter<W> {
                 *self
                     .cache
                     .entry(key)
-                    .or_insert_with(|| self.quant.index_of(&[p[0], p[1], p[2], 255]) as u8)
+                    .or_insert_with(|| nearest(&self.palette, key).0 as u8)
             })
             .collect()
     }

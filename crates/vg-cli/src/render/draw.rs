@@ -144,7 +144,7 @@ const COM: [f32; 3] = [1.00, 0.12, 0.10];
 const GROUND: [f32; 3] = [0.80, 0.80, 0.78];
 const BACKDROP: [f32; 3] = [0.94, 0.95, 0.97];
 /// Opacity of the reference hand where it is seen directly and where it is hidden.
-const GHOST_ALPHA: [f32; 2] = [0.55, 0.28];
+const GHOST_ALPHA: [f32; 2] = [0.55, 0.22];
 /// The reference hand's radii relative to the simulated one's (slimmer, so the two do not
 /// fight where they coincide).
 const GHOST_RADIUS: f64 = 0.8;

@@ -23,14 +23,17 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use vg_env::{GraspEnv, ObjectKind, SceneState};
+use vg_env::{ObjectKind, SceneState};
 
 pub use draw::Camera;
 pub use gpu::Renderer;
 
-use crate::episode::{Driver, load_policy, run_episode};
+use crate::episode::{Driver, load_policy};
 use crate::fsutil::Staged;
-use crate::learn::{DEFAULT_REFERENCE, RunConfig, asset, hand_spec, load_reference};
+use crate::learn::{DEFAULT_REFERENCE, EvalCase, RunConfig, asset, evaluate, load_reference};
+
+/// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
+const TRACK_GAIN: f64 = 8.0;
 
 /// Camera presets. The world has `Z` up; the palm faces down with the fingers along `+Y` and
 /// the thumb toward `+X`, the object under it.
@@ -299,6 +302,10 @@ pub struct RenderArgs {
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Object placement noise, m, as in `vgrasp eval` (with the same settings and seed, the
+    /// episode is the one `vgrasp eval --episodes 1` evaluates).
+    #[arg(long, default_value_t = 0.005)]
+    pub jitter: f64,
     /// Camera preset.
     #[arg(long, value_enum, default_value_t = View::ThreeQuarter)]
     pub view: View,
@@ -375,6 +382,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if !(args.lambda.is_finite() && args.lambda > 0.0) {
         bail!("--lambda must be a number > 0, got {}", args.lambda);
     }
+    if !(args.jitter.is_finite() && args.jitter >= 0.0) {
+        bail!(
+            "--jitter must be a distance >= 0 in metres, got {}",
+            args.jitter
+        );
+    }
     let kind: ObjectKind = args.object.parse()?;
     if let Some(dir) = args.output.parent().filter(|p| !p.as_os_str().is_empty())
         && !dir.is_dir()
@@ -399,35 +412,43 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
     let reference = load_reference(&ref_path)?;
     let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
-    let spec = hand_spec(&hand)?;
-    let mut env = GraspEnv::new(cfg.env.clone(), spec, &reference)?;
-    env.set_object(kind, args.lambda)?;
     let driver = match &loaded {
         Some(l) => Driver::Policy {
             policy: &l.policy,
             max_vel: cfg.env.max_joint_velocity,
         },
-        None => Driver::Track { gain: 8.0 },
+        None => Driver::Track { gain: TRACK_GAIN },
+    };
+    crate::learn::hand_spec(&hand)?;
+
+    let source = match (&loaded, &args.reference) {
+        (Some(l), _) => format!("policy {}", l.path.display()),
+        (None, Some(r)) => format!("reference {} (tracked)", r.display()),
+        (None, None) => unreachable!("a policy when there is no reference"),
     };
 
     let t = Instant::now();
     let mut renderer = Renderer::new()?;
     let init = t.elapsed().as_secs_f64();
-    let episode = run_episode(&mut env, &driver, args.seed, true)?;
+    // the episode `vgrasp eval --episodes 1` runs with the same settings
+    let case = EvalCase {
+        env: &cfg.env,
+        hand: &hand,
+        reference: &reference,
+        kind,
+        lambda: args.lambda,
+        jitter: args.jitter,
+        episodes: 1,
+        seed: args.seed,
+    };
+    let (_, runs) = evaluate(&case, &driver, &source, true)?;
+    let episode = runs.into_iter().next().context("one episode")?;
     let frames = &episode.frames;
-    if let Ok(p) = std::env::var("VGRASP_DUMP") {
-        std::fs::write(p, serde_json::to_string(&frames.last())?)?;
-    }
     let opts = RenderOptions {
         width: args.size.width,
         height: args.size.height,
         view: args.view,
         reference_overlay: !args.no_reference_overlay,
-    };
-    let source = match (&loaded, &args.reference) {
-        (Some(l), _) => format!("policy {}", l.path.display()),
-        (None, Some(r)) => format!("reference {} (tracked)", r.display()),
-        (None, None) => unreachable!("a policy when there is no reference"),
     };
     let stats = match format {
         Format::Png => {

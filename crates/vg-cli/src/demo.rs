@@ -1,0 +1,175 @@
+//! `vgrasp demo`: the whole pipeline on the bundled defaults, in under two minutes.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser};
+use vg_env::ObjectKind;
+
+use crate::episode::{Driver, load_policy};
+use crate::learn::{EvalCase, asset, evaluate, load_reference};
+use crate::render::{RenderOptions, Renderer, View, render_gif, render_png};
+
+/// Arguments of `vgrasp demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(short, long, default_value = "out")]
+    pub out: PathBuf,
+    /// Keypoints to reconstruct (default: the bundled sphere grasp, the one the bundled policy
+    /// was trained on).
+    #[arg(long)]
+    pub input: Option<PathBuf>,
+    /// Episodes per object.
+    #[arg(long, default_value_t = 3)]
+    pub episodes: usize,
+    /// Size factor of the objects.
+    #[arg(long, default_value_t = 0.75)]
+    pub lambda: f64,
+}
+
+#[derive(Parser)]
+struct ReconstructCli {
+    #[command(flatten)]
+    args: crate::reconstruct::ReconstructArgs,
+}
+
+/// Runs `vgrasp demo`.
+#[allow(clippy::print_stdout)]
+pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
+    let start = Instant::now();
+    let out = &args.out;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the folder", out.display()))?;
+    let p = |name: &str| out.join(name);
+    let s = |p: PathBuf| p.display().to_string();
+
+    // 1. reconstruct
+    let input = args
+        .input
+        .clone()
+        .unwrap_or_else(|| asset("assets/motions/sphere.keypoints.json"));
+    println!("1/4 reconstructing {}", input.display());
+    let rec = ReconstructCli::try_parse_from([
+        "reconstruct".to_string(),
+        s(input.clone()),
+        "-o".into(),
+        s(p("reference.json")),
+        "--plot".into(),
+        s(p("reference.png")),
+        "--export-bvh".into(),
+        s(p("reference.bvh")),
+        "--report".into(),
+        s(p("report.json")),
+    ])
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    crate::reconstruct::run(&rec.args, progress)?;
+    let reference = load_reference(&p("reference.json"))?;
+
+    // 2-3. evaluate on the three objects
+    let lp = load_policy(None, None)?;
+    println!(
+        "2/4 evaluating {} on sphere, cube and cylinder (λ = {}, {} episodes each)",
+        lp.path.display(),
+        args.lambda,
+        args.episodes
+    );
+    let driver = Driver::Policy {
+        policy: &lp.policy,
+        max_vel: lp.config.env.max_joint_velocity,
+    };
+    let mut rows = Vec::new();
+    let mut sphere_run = None;
+    for kind in [ObjectKind::Sphere, ObjectKind::Cube, ObjectKind::Cylinder] {
+        let case = EvalCase {
+            env: &lp.config.env,
+            hand: "normal",
+            reference: &reference,
+            kind,
+            lambda: args.lambda,
+            jitter: 0.005,
+            episodes: args.episodes,
+            seed: 0,
+        };
+        let (summary, mut runs) = evaluate(&case, &driver, &lp.path.display().to_string(), true)?;
+        if kind == ObjectKind::Sphere {
+            sphere_run = runs.drain(..).next();
+        }
+        rows.push(summary);
+    }
+    crate::fsutil::write_atomic(
+        &p("eval.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    println!();
+    println!(
+        "{:<9} {:>14} {:>14} {:>10} {:>6} {:>8}",
+        "object", "Sim %", "eta %", "all tips", "hold", "pen mm"
+    );
+    for r in &rows {
+        println!(
+            "{:<9} {:>6.2} ± {:<5.2} {:>6.2} ± {:<5.2} {:>9.0}% {:>5.0}% {:>8.2}",
+            r.object,
+            100.0 * r.sim,
+            100.0 * r.sim_std,
+            100.0 * r.eta,
+            100.0 * r.eta_std,
+            100.0 * r.all_tips_rate,
+            100.0 * r.hold_success,
+            r.max_penetration_mm
+        );
+    }
+    println!();
+
+    // 4. render
+    let run = sphere_run.context("the sphere evaluation ran no episode")?;
+    println!("3/4 rendering the first sphere episode");
+    let mut renderer = Renderer::new()?;
+    let opts = RenderOptions::default();
+    let png = render_png(
+        &mut renderer,
+        run.frames.last().context("an episode has frames")?,
+        &opts,
+        &p("grasp.png"),
+    )?;
+    let gif_opts = RenderOptions {
+        width: 480,
+        height: 360,
+        view: View::ThreeQuarter,
+        reference_overlay: true,
+    };
+    let gif = render_gif(&mut renderer, &run.frames, 2, &gif_opts, &p("grasp.gif"))?;
+    println!(
+        "    {} ({:.0} ms), {} ({} frames, {:.0} ms a frame) on {}",
+        png.path.display(),
+        1000.0 * png.seconds_per_frame(),
+        gif.path.display(),
+        gif.frames,
+        1000.0 * gif.seconds_per_frame(),
+        renderer.adapter()
+    );
+    let episodes: Vec<_> = std::iter::once(&run)
+        .map(crate::record::RecordedEpisode::from)
+        .collect();
+    crate::record::write_mcap(&p("grasp.mcap"), &episodes)?;
+
+    println!(
+        "4/4 done in {:.0} s; in {}:",
+        start.elapsed().as_secs_f64(),
+        out.display()
+    );
+    for (f, what) in [
+        ("reference.json", "the reconstructed reference motion"),
+        ("reference.png", "its joint angles per stage (Fig. 7)"),
+        ("reference.bvh", "the reference as BVH (Blender)"),
+        ("report.json", "the reconstruction report"),
+        ("eval.json", "the evaluation above, per episode"),
+        ("grasp.png", "the grasp at the end of the sphere episode"),
+        ("grasp.gif", "the whole sphere episode"),
+        ("grasp.mcap", "the sphere episode for Foxglove"),
+    ] {
+        println!("    {:<16} {what}", f);
+    }
+    Ok(())
+}
