@@ -1,5 +1,6 @@
 //! CLI integration tests: run the `vgrasp` binary as a user would.
 
+mod demo;
 mod export;
 mod learn;
 mod reconstruct;

@@ -38,6 +38,7 @@ struct ReconstructCli {
 /// Runs `vgrasp demo`.
 #[allow(clippy::print_stdout)]
 pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
+    crate::render::quiet_headless_vulkan();
     let start = Instant::now();
     let out = &args.out;
     std::fs::create_dir_all(out)

@@ -286,6 +286,9 @@ impl Bounds {
 
     /// Lowest point, the box centre and the radius around it.
     fn sphere(&self) -> (f64, Point3<f64>, f64) {
+        if self.points.is_empty() {
+            return (0.0, Point3::origin(), 0.1);
+        }
         let (mut lo, mut hi) = (
             Vector3::repeat(f64::INFINITY),
             Vector3::repeat(f64::NEG_INFINITY),
@@ -316,7 +319,7 @@ pub struct Camera {
     pub up: Vector3<f32>,
     /// Vertical field of view, radians.
     pub fov_y: f32,
-    /// Near and far clip distances.
+    /// Near clip distance.
     pub near: f32,
     /// Far clip distance.
     pub far: f32,
@@ -484,5 +487,91 @@ impl Camera {
             ground_color: [g[0], g[1], g[2], 0.01],
             backdrop: [b[0], b[1], b[2], 0.32],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{DEFAULT_REFERENCE, asset, load_reference};
+    use vg_env::{EnvConfig, GraspEnv};
+
+    fn scenes() -> Vec<SceneState> {
+        let reference = load_reference(&asset(DEFAULT_REFERENCE)).unwrap();
+        let mut env = GraspEnv::new(
+            EnvConfig::default(),
+            vg_hand::HandSpec::default(),
+            &reference,
+        )
+        .unwrap();
+        env.set_object(ObjectKind::Cylinder, 0.75).unwrap();
+        env.reset(Some(0));
+        vec![env.scene_state().unwrap()]
+    }
+
+    #[test]
+    fn every_view_keeps_the_whole_scene_in_the_image() {
+        let s = scenes();
+        for view in [View::ThreeQuarter, View::Front, View::Side, View::Top] {
+            for (w, h) in [(640, 480), (160, 120), (300, 600)] {
+                let cam = Camera::frame(view, &s, w, h, true);
+                let vp: Matrix4<f64> = cam.view_proj(w as f32 / h as f32).cast();
+                let mut b = Bounds::default();
+                b.scene(&s[0], true);
+                let mut most = 0.0f64;
+                for (p, r) in &b.points {
+                    for d in [
+                        Vector3::zeros(),
+                        Vector3::x(),
+                        -Vector3::x(),
+                        Vector3::y(),
+                        -Vector3::y(),
+                        Vector3::z(),
+                        -Vector3::z(),
+                    ] {
+                        let v: Vector3<f64> = p.coords + *r * d;
+                        let q = vp * v.push(1.0);
+                        let ndc = q.xyz() / q.w;
+                        assert!(
+                            q.w > 0.0 && (0.0..=1.0).contains(&ndc.z),
+                            "{view:?}: clipped"
+                        );
+                        most = most.max(ndc.x.abs()).max(ndc.y.abs());
+                    }
+                }
+                assert!(most <= 1.0, "{view:?} {w}x{h}: out of the image ({most})");
+                assert!(most > 0.6, "{view:?} {w}x{h}: the scene is tiny ({most})");
+                assert!(
+                    cam.ground_z < b.sphere().0 as f32,
+                    "the ground is under everything"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn batches_cover_the_instances_in_order() {
+        let s = scenes();
+        let cam = Camera::frame(View::ThreeQuarter, &s, 64, 48, true);
+        let list = DrawList::of(&s[0], &cam, true);
+        let n = list.instances().len();
+        // ground, palm, 15 phalanges, 5 tips, the object; 2 x (15 + 5) ghost; 2 markers
+        assert_eq!(n, 1 + 1 + 15 + 5 + 1 + 40 + 2);
+        let mut next = 0;
+        for layer in [
+            Layer::Ground,
+            Layer::Opaque,
+            Layer::GhostFront,
+            Layer::GhostHidden,
+            Layer::Marker,
+        ] {
+            for (_, r) in list.batches(layer) {
+                assert_eq!(r.start, next);
+                next = r.end;
+            }
+        }
+        assert_eq!(next, n);
+        let without = DrawList::of(&s[0], &cam, false).instances().len();
+        assert_eq!(without, n - 40);
     }
 }

@@ -4,7 +4,7 @@
 //! The simulated hand is drawn light grey (palm box, phalanx capsules, fingertip balls), the
 //! reference hand as a slimmer translucent red ghost (fainter where the hand or the object hides
 //! it), the object light blue, and two markers over everything: the fingertip centroid (blue)
-//! and the object's centre of mass (red), ringed in black. A ground with a 1 cm grid and the
+//! and the object's centre of mass (red), with dark rims. A ground with a 1 cm grid and the
 //! hand's and object's shadows on it gives depth. The camera frames the scene by itself (one
 //! framing for a whole GIF).
 //!
@@ -35,17 +35,17 @@ use crate::learn::{DEFAULT_REFERENCE, EvalCase, RunConfig, asset, evaluate, load
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
 
-/// Camera presets. The world has `Z` up; the palm faces down with the fingers along `+Y` and
-/// the thumb toward `+X`, the object under it.
+/// Camera presets, in the hand's directions: the palm is fixed facing down (world `-Z`) with
+/// the object under it; each view looks at the middle of the scene.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum View {
-    /// From in front of the fingertips on the thumb side, 20° above (the default).
+    /// From beyond the fingertips, 40° round toward the thumb, 20° above (the default).
     ThreeQuarter,
-    /// From the fingertips toward the wrist, 8° above.
+    /// From beyond the fingertips back toward the wrist, 8° above.
     Front,
     /// From the thumb side, 8° above.
     Side,
-    /// From above, fingers pointing up the image.
+    /// From straight above (the back of the hand), fingers pointing up the image.
     Top,
 }
 
@@ -336,7 +336,8 @@ enum Format {
 /// Mesa's Vulkan device-selection layer asks a Wayland compositor which GPU drives the display,
 /// and prints an error when there is no display at all. Headless there is nothing to select, so
 /// the layer is switched off (its own `NODEVICE_SELECT=1`) unless the user set it either way.
-fn quiet_headless_vulkan() {
+/// Call it first thing in a command, before any thread starts, and before [`Renderer::new`].
+pub fn quiet_headless_vulkan() {
     let unset = |k: &str| std::env::var_os(k).is_none();
     if [
         "XDG_RUNTIME_DIR",
@@ -347,8 +348,8 @@ fn quiet_headless_vulkan() {
     .into_iter()
     .all(unset)
     {
-        // SAFETY: `vgrasp render` calls this first, on the main thread, before it or any library
-        // starts another thread, so nothing reads the environment concurrently.
+        // SAFETY: called first in a command, on the main thread, before it or any library starts
+        // another thread (see above), so nothing reads the environment concurrently.
         unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
     }
 }
