@@ -26,7 +26,10 @@ fn demo_writes_everything_it_lists() {
     for obj in ["sphere", "cube", "cylinder"] {
         assert!(stdout.contains(obj), "the table has {obj}:\n{stdout}");
     }
-    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "no loader noise: {stderr}");
+    assert!(
+        !stderr.contains("XDG_RUNTIME_DIR"),
+        "no loader noise: {stderr}"
+    );
     for f in [
         "reference.json",
         "reference.png",

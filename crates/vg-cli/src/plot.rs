@@ -38,32 +38,42 @@ fn register_font() {
     });
 }
 
+/// Draws with `$draw` on a PNG or SVG backend chosen by `$path`'s extension and writes the file.
+/// (A macro: the two backends are different types, so one closure cannot take both.)
+macro_rules! to_file {
+    ($path:expr, $size:expr, |$root:ident| $draw:expr) => {{
+        register_font();
+        let path: &Path = $path;
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "png" => {
+                let $root = BitMapBackend::new(path, $size).into_drawing_area();
+                $draw?;
+                $root
+                    .present()
+                    .with_context(|| format!("{}: cannot write the PNG", path.display()))?;
+            }
+            "svg" => {
+                let $root = SVGBackend::new(path, $size).into_drawing_area();
+                $draw?;
+                $root
+                    .present()
+                    .with_context(|| format!("{}: cannot write the SVG", path.display()))?;
+            }
+            _ => bail!("{}: the plot must end in .png or .svg", path.display()),
+        }
+        Ok(())
+    }};
+}
+
 /// Draws the joint-angle panels (5 fingers × 4 joints) of `series` into `path` (PNG or SVG,
 /// chosen by the extension; the file is written as given, so pass a staging path).
 pub fn plot_joints(path: &Path, title: &str, series: &[Series<'_>]) -> Result<()> {
-    register_font();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let size = (1800, 1500);
-    match ext.as_str() {
-        "png" => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            draw(&root, title, series)?;
-            root.present()
-                .with_context(|| format!("{}: cannot write the PNG", path.display()))?;
-        }
-        "svg" => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            draw(&root, title, series)?;
-            root.present()
-                .with_context(|| format!("{}: cannot write the SVG", path.display()))?;
-        }
-        _ => bail!("{}: the plot must end in .png or .svg", path.display()),
-    }
-    Ok(())
+    to_file!(path, (1800, 1500), |root| draw(&root, title, series))
 }
 
 fn draw<DB: DrawingBackend>(
@@ -184,31 +194,15 @@ pub const PALETTE: [RGBColor; 6] = [
 /// Draws `panels` side by side (up to three a row) into `path` (PNG or SVG by extension; the
 /// file is written as given, so pass a staging path).
 pub fn plot_panels(path: &Path, title: &str, panels: &[Panel]) -> Result<()> {
-    register_font();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
     let cols = panels.len().clamp(1, 3);
     let rows = panels.len().div_ceil(cols).max(1);
     let size = (560 * cols as u32, 70 + 420 * rows as u32);
-    match ext.as_str() {
-        "png" => {
-            let root = BitMapBackend::new(path, size).into_drawing_area();
-            draw_panels(&root, title, panels, (rows, cols))?;
-            root.present()
-                .with_context(|| format!("{}: cannot write the PNG", path.display()))?;
-        }
-        "svg" => {
-            let root = SVGBackend::new(path, size).into_drawing_area();
-            draw_panels(&root, title, panels, (rows, cols))?;
-            root.present()
-                .with_context(|| format!("{}: cannot write the SVG", path.display()))?;
-        }
-        _ => bail!("{}: the plot must end in .png or .svg", path.display()),
-    }
-    Ok(())
+    to_file!(path, size, |root| draw_panels(
+        &root,
+        title,
+        panels,
+        (rows, cols)
+    ))
 }
 
 fn draw_panels<DB: DrawingBackend>(
