@@ -330,3 +330,41 @@ fn bench_train_reports_our_throughput() {
     assert!(v["ours_steps"].as_u64().unwrap() >= 1440);
     assert!(v["ratio"].is_null(), "no SB3 run without --sb3");
 }
+
+/// docs/results.md was made with the bundled policy: `vgrasp eval --seed 1000` (the seed of
+/// the experiment's evaluations) gives its figures back.
+#[test]
+fn the_bundled_policy_reproduces_docs_results() {
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(root().join("docs/results.json")).unwrap())
+            .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for (table, case, object, lambda) in [
+        ("shape", "sphere", "sphere", "0.75"),
+        ("shape", "cube", "cube", "0.75"),
+        ("size", "λ = 1.2", "sphere", "1.2"),
+    ] {
+        let row = results[table]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["case"] == case)
+            .unwrap_or_else(|| panic!("{table}/{case} in docs/results.json"));
+        let want = &row["ours"];
+        let episodes = want["episodes"].as_u64().unwrap().to_string();
+        let out = crate::vgrasp(
+            dir.path(),
+            &[
+                "eval", "--object", object, "--lambda", lambda, "--seed", "1000", "--episodes",
+                &episodes, "--json",
+            ],
+        );
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        // libtorch's kernels may round differently on another CPU: a small tolerance
+        for (k, tol) in [("sim", 0.02), ("eta", 0.02), ("hold_success", 0.1)] {
+            let (g, w) = (got[k].as_f64().unwrap(), want[k].as_f64().unwrap());
+            assert!((g - w).abs() <= tol, "{table}/{case} {k}: eval {g}, docs {w}");
+        }
+    }
+}

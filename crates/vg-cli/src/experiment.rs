@@ -266,8 +266,11 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     draw_morphology(&retargeting, &args.out.join("retargeting.png"))?;
 
     let report = Report {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
-        reference: ref_path.display().to_string(),
+        command: std::iter::once("vgrasp".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" "),
+        reference: relative(&ref_path),
         policy: ours_label,
         steps_per_run: args.steps,
         train_seconds,
@@ -292,6 +295,16 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `p` relative to the current folder when it lies inside it (reports stay machine-neutral).
+fn relative(p: &Path) -> String {
+    let cwd = std::env::current_dir().ok();
+    let p = cwd
+        .as_deref()
+        .and_then(|c| p.strip_prefix(c).ok())
+        .unwrap_or(p);
+    p.display().to_string()
 }
 
 fn pct(v: f64) -> String {
