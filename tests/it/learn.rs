@@ -336,8 +336,7 @@ fn bench_train_reports_our_throughput() {
 #[test]
 fn the_bundled_policy_reproduces_docs_results() {
     let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(root().join("docs/results.json")).unwrap())
-            .unwrap();
+        serde_json::from_slice(&std::fs::read(root().join("docs/results.json")).unwrap()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     for (table, case, object, lambda) in [
         ("shape", "sphere", "sphere", "0.75"),
@@ -355,16 +354,31 @@ fn the_bundled_policy_reproduces_docs_results() {
         let out = crate::vgrasp(
             dir.path(),
             &[
-                "eval", "--object", object, "--lambda", lambda, "--seed", "1000", "--episodes",
-                &episodes, "--json",
+                "eval",
+                "--object",
+                object,
+                "--lambda",
+                lambda,
+                "--seed",
+                "1000",
+                "--episodes",
+                &episodes,
+                "--json",
             ],
         );
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         // libtorch's kernels may round differently on another CPU: a small tolerance
         for (k, tol) in [("sim", 0.02), ("eta", 0.02), ("hold_success", 0.1)] {
             let (g, w) = (got[k].as_f64().unwrap(), want[k].as_f64().unwrap());
-            assert!((g - w).abs() <= tol, "{table}/{case} {k}: eval {g}, docs {w}");
+            assert!(
+                (g - w).abs() <= tol,
+                "{table}/{case} {k}: eval {g}, docs {w}"
+            );
         }
     }
 }
