@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser};
 use vg_env::ObjectKind;
 
-use crate::episode::{Driver, load_policy};
+use crate::episode::load_policy;
 use crate::learn::{EvalCase, asset, evaluate, load_reference};
 use crate::render::{RenderOptions, Renderer, View, render_gif, render_png};
 
@@ -76,10 +76,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
         args.lambda,
         args.episodes
     );
-    let driver = Driver::Policy {
-        policy: &lp.policy,
-        max_vel: lp.config.env.max_joint_velocity,
-    };
+    let driver = lp.driver();
     let mut rows = Vec::new();
     let mut sphere_run = None;
     for kind in [ObjectKind::Sphere, ObjectKind::Cube, ObjectKind::Cylinder] {

@@ -56,6 +56,16 @@ pub struct LoadedPolicy {
     pub path: PathBuf,
 }
 
+impl LoadedPolicy {
+    /// The policy as a [`Driver`], with its run's velocity scale.
+    pub fn driver(&self) -> Driver<'_> {
+        Driver::Policy {
+            policy: &self.policy,
+            max_vel: self.config.env.max_joint_velocity,
+        }
+    }
+}
+
 /// Loads `--run DIR` (its policy.json and config.toml), `--policy FILE` (with the
 /// `NAME.config.toml` beside `NAME.json` when there is one, else the bundled default training
 /// settings), or the bundled policy.

@@ -11,10 +11,7 @@ use serde::Serialize;
 use vg_env::ObjectKind;
 
 use crate::episode::{Driver, LoadedPolicy, load_policy};
-use crate::learn::{
-    DEFAULT_REFERENCE, EvalCase, EvalSummary, TrainArgs, asset, evaluate, load_reference,
-    plot_curves, train,
-};
+use crate::learn::{EvalCase, EvalSummary, TrainArgs, asset, evaluate, plot_curves, train};
 use crate::plot::{Curve, PALETTE, Panel, plot_panels};
 
 /// Arguments of `vgrasp experiment paper`.
@@ -86,11 +83,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
-    let ref_path = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
-    let reference = load_reference(&ref_path)?;
+    let (ref_path, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
     let config = args
         .config
         .clone()
@@ -156,11 +149,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
             episodes: args.episodes,
             seed: 1000,
         };
-        let driver = Driver::Policy {
-            policy: &lp.policy,
-            max_vel: lp.config.env.max_joint_velocity,
-        };
-        evaluate(&case, &driver, label, false).map(|(s, _)| s)
+        evaluate(&case, &lp.driver(), label, false).map(|(s, _)| s)
     };
     let baseline = |kind, lambda, hand: &str| {
         let mut env = ours.config.env.clone();

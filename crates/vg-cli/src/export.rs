@@ -37,9 +37,9 @@ use vg_filter::bvh::write_bvh;
 use vg_filter::{FINGERS, Motion, NUM_JOINTS};
 use vg_hand::{HandSpec, Kinematics, LINK_NAMES, NUM_LINKS};
 
-use crate::episode::{Driver, load_policy};
+use crate::episode::load_policy;
 use crate::fsutil::Staged;
-use crate::learn::{DEFAULT_REFERENCE, EvalCase, asset, evaluate, hand_spec, load_reference};
+use crate::learn::{EvalCase, evaluate, hand_spec, load_reference};
 
 /// Arguments of `vgrasp export`.
 #[derive(Debug, Args)]
@@ -223,16 +223,9 @@ fn source(args: &ExportArgs) -> Result<Source> {
     }
     let loaded = load_policy(args.run.as_deref(), args.policy.as_deref())?;
     let cfg = &loaded.config;
-    let ref_path = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
-    let reference = load_reference(&ref_path)?;
+    let (_, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
     let kind: ObjectKind = args.object.parse()?;
-    let driver = Driver::Policy {
-        policy: &loaded.policy,
-        max_vel: cfg.env.max_joint_velocity,
-    };
+    let driver = loaded.driver();
     // the episode `vgrasp eval --episodes 1` runs with the same settings
     let case = EvalCase {
         env: &cfg.env,

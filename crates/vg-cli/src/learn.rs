@@ -82,6 +82,14 @@ pub fn hand_spec(name: &str) -> Result<HandSpec> {
         .spec())
 }
 
+/// Reads `path`, or the bundled reference motion when it is `None`; returns the path read too.
+pub fn reference_or_default(path: Option<&Path>) -> Result<(PathBuf, Motion)> {
+    let path = path.map_or_else(|| asset(DEFAULT_REFERENCE), Path::to_path_buf);
+    let motion = load_reference(&path)?;
+    Ok((path, motion))
+}
+
+/// Reads a reference motion file (`vgrasp reconstruct`'s output).
 pub fn load_reference(path: &Path) -> Result<Motion> {
     let r = ReferenceFile::read(path)?;
     Ok(r.motion(path)?)
@@ -360,11 +368,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     } else {
         resolve(args)?
     };
-    let ref_path = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
-    let reference = load_reference(&ref_path)?;
+    let (_, reference) = reference_or_default(args.reference.as_deref())?;
     let spec = hand_spec(&cfg.hand)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the run folder", args.out.display()))?;
@@ -375,22 +379,19 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
     let mut env = PoolEnv::new(pool, cfg.env.max_joint_velocity);
     let mut ppo = if args.resume {
-        let mut p = Ppo::load(&ckpt_path, EnvDims::of(&env), cfg.seed)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", ckpt_path.display()))?;
-        if p.config() != &cfg.ppo {
-            // the budget may have been changed with --steps; everything else must agree
-            let mut c = p.config().clone();
-            c.total_timesteps = cfg.ppo.total_timesteps;
-            anyhow::ensure!(
-                c == cfg.ppo,
-                "{}: its [ppo] settings differ from {}/config.toml",
-                ckpt_path.display(),
-                args.out.display()
-            );
-            p = Ppo::load_with_config(&ckpt_path, EnvDims::of(&env), cfg.seed, cfg.ppo.clone())
-                .map_err(|e| anyhow::anyhow!("{}: {e}", ckpt_path.display()))?;
-        }
-        p
+        // the budget may have been changed with --steps; everything else must agree
+        Ppo::load_with_config(&ckpt_path, EnvDims::of(&env), cfg.seed, cfg.ppo.clone()).map_err(
+            |e| match e {
+                vg_ppo::PpoError::Config {
+                    field: "config", ..
+                } => anyhow::anyhow!(
+                    "{}: its [ppo] settings differ from {}/config.toml",
+                    ckpt_path.display(),
+                    args.out.display()
+                ),
+                e => anyhow::anyhow!("{}: {e}", ckpt_path.display()),
+            },
+        )?
     } else {
         Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?
     };
@@ -752,19 +753,12 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     if args.baseline {
         cfg.env.action_mode = vg_env::ActionMode::Residual;
     }
-    let ref_path = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
-    let reference = load_reference(&ref_path)?;
+    let (_, reference) = reference_or_default(args.reference.as_deref())?;
     let kind: ObjectKind = args.object.parse()?;
     let driver = if args.baseline {
         crate::episode::Driver::Zero
     } else {
-        crate::episode::Driver::Policy {
-            policy: &loaded.policy,
-            max_vel: cfg.env.max_joint_velocity,
-        }
+        loaded.driver()
     };
     if let Some(p) = &args.record {
         crate::record::check_output(p)?;

@@ -10,7 +10,7 @@ use vg_filter::Motion;
 
 use crate::episode::{Driver, load_policy, run_episode};
 use crate::experiment::{Row, draw_morphology, draw_sweep};
-use crate::learn::{DEFAULT_REFERENCE, EvalCase, asset, evaluate, hand_spec, load_reference};
+use crate::learn::{EvalCase, evaluate, hand_spec, reference_or_default};
 use crate::plot::{STAGE_COLORS, Series, plot_joints};
 
 /// What to plot.
@@ -124,16 +124,9 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     let s = &a.source;
     let kind: ObjectKind = s.object.parse()?;
     let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
-    let reference = load_reference(
-        &s.reference
-            .clone()
-            .unwrap_or_else(|| asset(DEFAULT_REFERENCE)),
-    )?;
+    let (_, reference) = reference_or_default(s.reference.as_deref())?;
     let label = lp.path.display().to_string();
-    let driver = Driver::Policy {
-        policy: &lp.policy,
-        max_vel: lp.config.env.max_joint_velocity,
-    };
+    let driver = lp.driver();
     let mut base_env = lp.config.env.clone();
     base_env.action_mode = vg_env::ActionMode::Residual;
     let one = |lambda: f64, hand: &str| -> Result<Row> {
@@ -196,17 +189,10 @@ fn joints(a: &JointsArgs) -> Result<()> {
     let s = &a.source;
     let kind: ObjectKind = s.object.parse()?;
     let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
-    let reference = load_reference(
-        &s.reference
-            .clone()
-            .unwrap_or_else(|| asset(DEFAULT_REFERENCE)),
-    )?;
+    let (_, reference) = reference_or_default(s.reference.as_deref())?;
     let mut env = vg_env::GraspEnv::new(lp.config.env.clone(), hand_spec(&a.hand)?, &reference)?;
     env.set_object(kind, a.lambda)?;
-    let driver = Driver::Policy {
-        policy: &lp.policy,
-        max_vel: lp.config.env.max_joint_velocity,
-    };
+    let driver = lp.driver();
     let run = run_episode(&mut env, &driver, s.seed, true)?;
     let fps = lp.config.env.control_hz;
     let deg = |f: &dyn Fn(&vg_env::SceneState) -> [f64; 20]| -> Result<Motion> {

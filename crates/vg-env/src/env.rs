@@ -443,8 +443,11 @@ impl GraspEnv {
         self.max_pen = 0.0;
         self.max_limit = 0.0;
         self.done = false;
-        self.info = StepInfo::default();
         let measured = self.measure();
+        self.info = StepInfo {
+            tip_contact: measured.tip_contact,
+            ..StepInfo::default()
+        };
         self.write_obs(&measured);
         &self.obs
     }
@@ -796,7 +799,8 @@ impl GraspEnv {
             tips,
             tip_centroid: Point3::from(centroid),
             object_pose,
-            tip_contact: self.measure().tip_contact,
+            // measured by the last reset or step: no second contact pass per snapshot
+            tip_contact: self.info.tip_contact,
             joint_angles: s.hand.joint_angles(world),
             reference_angles,
             hand: HandShape {

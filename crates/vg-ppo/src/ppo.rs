@@ -128,6 +128,11 @@ impl Ppo {
     pub fn load(path: impl AsRef<Path>, dims: EnvDims, seed: u64) -> Result<Self, PpoError> {
         let policy = Policy::load_for(path, dims.obs_dim, dims.action_dim)?;
         let cfg = policy.config().clone();
+        Self::resume(cfg, dims, seed, policy)
+    }
+
+    /// A trainer around a loaded `policy`: its return statistics and progress carry on.
+    fn resume(cfg: PpoConfig, dims: EnvDims, seed: u64, policy: Policy) -> Result<Self, PpoError> {
         let mut ppo = Self::with_policy(cfg, dims, seed, policy)?;
         ppo.reward_scaler.rms = ppo.policy.return_rms.clone();
         if let Some(p) = ppo.policy.progress {
@@ -155,13 +160,7 @@ impl Ppo {
             });
         }
         policy.set_config(cfg.clone());
-        let mut ppo = Self::with_policy(cfg, dims, seed, policy)?;
-        ppo.reward_scaler.rms = ppo.policy.return_rms.clone();
-        if let Some(p) = ppo.policy.progress {
-            ppo.global_step = p.global_step;
-            ppo.iteration = p.iteration;
-        }
-        Ok(ppo)
+        Self::resume(cfg, dims, seed, policy)
     }
 
     fn with_policy(

@@ -30,7 +30,7 @@ pub use gpu::Renderer;
 
 use crate::episode::{Driver, load_policy};
 use crate::fsutil::Staged;
-use crate::learn::{DEFAULT_REFERENCE, EvalCase, RunConfig, asset, evaluate, load_reference};
+use crate::learn::{EvalCase, RunConfig, evaluate};
 
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
@@ -407,17 +407,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let cfg = loaded
         .as_ref()
         .map_or_else(RunConfig::default, |l| l.config.clone());
-    let ref_path = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| asset(DEFAULT_REFERENCE));
-    let reference = load_reference(&ref_path)?;
+    let (_, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
     let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
     let driver = match &loaded {
-        Some(l) => Driver::Policy {
-            policy: &l.policy,
-            max_vel: cfg.env.max_joint_velocity,
-        },
+        Some(l) => l.driver(),
         None => Driver::Track { gain: TRACK_GAIN },
     };
     crate::learn::hand_spec(&hand)?;
