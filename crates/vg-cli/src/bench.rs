@@ -1,28 +1,45 @@
-//! `vgrasp bench physics`: physics and pool throughput of the grasp environment.
+//! `vgrasp bench physics` and `vgrasp bench train`: our physics, pool and training throughput,
+//! optionally beside the MuJoCo / SB3 anchor measured in the same run.
 //!
 //! Figures are only comparable with an anchor measured in the same run on the same machine:
-//! `../shared/bench/mujoco-hand/bench_physics.py` runs the same hand in MuJoCo.
+//! `../shared/bench/mujoco-hand/bench_physics.py` runs the same hand in MuJoCo, and
+//! [`vg_hand::anchor`] is that scene in rapier.
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use clap::{Args, ValueEnum};
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
-use vg_env::{ACT_DIM, EnvConfig, EnvPool, GraspEnv, ObjectKind};
+use vg_env::{ACT_DIM, EnvConfig, EnvPool, ObjectKind};
 use vg_filter::synth::{GraspKind, keyframed};
-use vg_hand::HandSpec;
+use vg_hand::anchor::{self, AnchorScene, SUBSTEPS};
+use vg_hand::{HandSpec, NUM_JOINTS, SimConfig};
 
-/// What the hand does during the measurement.
+/// What the hand does during the measurement (the anchor's scenarios).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Scenario {
-    /// The open hand holds still; no contact.
+    /// The open hand holds still above the sphere; no finger contact.
     Open,
-    /// The hand has closed on a sphere and keeps closing (±0.5 rad/s noise): many contacts.
+    /// The hand is closed on the sphere (MuJoCo's closed state, every fingertip touching) and
+    /// keeps closing with ±0.5 rad/s noise: the anchor's `contact` scenario.
     Closed,
-    /// Uniform random joint velocities in ±4 rad/s, new every control step.
+    /// Uniform random joint velocities in ±4 rad/s, new every control step, from the open hand;
+    /// the scene restarts every 90 control steps (3 s), as the anchor's `random` scenario.
     Random,
+}
+
+impl Scenario {
+    /// The scenario's name in `bench_physics.py`.
+    fn mujoco_name(self) -> Option<&'static str> {
+        match self {
+            Scenario::Open => None,
+            Scenario::Closed => Some("contact"),
+            Scenario::Random => Some("random"),
+        }
+    }
 }
 
 /// Arguments of `vgrasp bench physics`.
@@ -31,15 +48,37 @@ pub struct PhysicsArgs {
     /// What the hand does.
     #[arg(long, value_enum, default_value_t = Scenario::Closed)]
     pub scenario: Scenario,
-    /// Seconds of wall time per measurement.
+    /// Seconds of wall time per measurement (and per MuJoCo repeat).
     #[arg(long, default_value_t = 5.0)]
     pub seconds: f64,
+    /// Measurements of each side; the report gives their medians. With `--mujoco` the two sides
+    /// alternate, so machine load hits both alike.
+    #[arg(long, default_value_t = 1)]
+    pub repeats: usize,
     /// Environments in the pool measurement.
     #[arg(long, default_value_t = 64)]
     pub agents: usize,
+    /// The MuJoCo anchor folder (`bench_physics.py`, `hand.xml`): measures MuJoCo on the same
+    /// scene in the same run and reports the ratio.
+    #[arg(long)]
+    pub mujoco: Option<PathBuf>,
+    /// Python with mujoco and numpy, for `--mujoco`.
+    #[arg(long, default_value = "python3")]
+    pub python: String,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// MuJoCo's figures from the same run.
+#[derive(Debug, Serialize)]
+pub struct MujocoReport {
+    /// Median physics steps/s of `mujoco.rollout` (a C loop, one core).
+    physics_steps_per_second: f64,
+    /// Median physics steps/s of the Python loop over one MjData.
+    single_steps_per_second: f64,
+    /// Our simulated seconds per wall second over MuJoCo's (rollout), same dt.
+    ratio: f64,
 }
 
 /// The `--json` output.
@@ -50,66 +89,162 @@ pub struct PhysicsReport {
     physics_steps_per_second: f64,
     sim_seconds_per_second: f64,
     pool_steps_per_second: std::collections::BTreeMap<String, f64>,
+    /// Pool steps/s with 2 threads over 1.
+    pool_scaling: f64,
     mean_tips_in_contact: f64,
+    /// Deepest fingertip penetration into the sphere over the measurement, mm.
+    max_penetration_mm: f64,
+    mujoco: Option<MujocoReport>,
 }
 
-fn targets(scenario: Scenario, rng: &mut rand_pcg::Pcg64Mcg) -> [f64; ACT_DIM] {
+type Rng = rand_pcg::Pcg64Mcg;
+
+fn targets(scenario: Scenario, rng: &mut Rng) -> [f64; NUM_JOINTS] {
+    let close = anchor::closing_targets();
     std::array::from_fn(|j| match scenario {
         Scenario::Open => 0.0,
-        Scenario::Closed => {
-            let close = if j % 4 == 1 { 0.0 } else { 1.0 };
-            close + rng.random_range(-0.5..0.5)
-        }
+        Scenario::Closed => (close[j] + rng.random_range(-0.5..0.5)).clamp(-4.0, 4.0),
         Scenario::Random => rng.random_range(-4.0..4.0),
     })
+}
+
+struct PhysicsRun {
+    steps_per_second: f64,
+    tips: f64,
+    max_penetration: f64,
+}
+
+/// Physics steps/s of the anchor scene on this thread for `seconds`.
+fn physics_rate(scenario: Scenario, seconds: f64, rng: &mut Rng) -> Result<PhysicsRun> {
+    let config = SimConfig::default();
+    let start_scene = || match scenario {
+        Scenario::Closed => AnchorScene::closed(config.clone()),
+        Scenario::Open | Scenario::Random => AnchorScene::new(config.clone()),
+    };
+    let mut scene = start_scene()?;
+    let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
+    let mut spent = 0.0;
+    while spent < seconds {
+        if scenario == Scenario::Random && control > 0 && control % 90 == 0 {
+            scene = start_scene()?; // untimed, as the anchor's mj_setState
+        }
+        let t = targets(scenario, rng);
+        let start = Instant::now();
+        scene.control_step(&t);
+        spent += start.elapsed().as_secs_f64();
+        steps += SUBSTEPS as u64;
+        control += 1;
+        tips += scene.tips_in_contact();
+        pen = pen.max(scene.max_tip_penetration());
+    }
+    anyhow::ensure!(
+        scene.sim().is_finite(),
+        "the {scenario:?} scene blew up (non-finite state)"
+    );
+    Ok(PhysicsRun {
+        steps_per_second: steps as f64 / spent,
+        tips: tips as f64 / control.max(1) as f64,
+        max_penetration: pen,
+    })
+}
+
+/// MuJoCo's `(rollout, single)` physics steps/s from `bench_physics.py`, one repeat.
+fn mujoco_rate(dir: &Path, python: &str, scenario: &str, seconds: f64) -> Result<(f64, f64)> {
+    let script = dir.join("bench_physics.py");
+    anyhow::ensure!(
+        script.is_file() && dir.join("hand.xml").is_file(),
+        "{}: not the MuJoCo anchor folder (bench_physics.py and hand.xml expected)",
+        dir.display()
+    );
+    let tmp = tempfile::tempdir()?;
+    let json = tmp.path().join("mujoco.json");
+    let out = std::process::Command::new(python)
+        .arg(&script)
+        .args(["--scenario", scenario, "--repeats", "1", "--n", "64"])
+        .args(["--modes", "rollout,single", "--seconds"])
+        .arg(seconds.to_string())
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .with_context(|| format!("cannot run {python}"))?;
+    anyhow::ensure!(
+        out.status.success(),
+        "{} failed ({}): {}",
+        script.display(),
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json)?)?;
+    let r = &v["scenarios"][scenario];
+    let get = |k: &str| {
+        r[k]["median"]
+            .as_f64()
+            .with_context(|| format!("{}: no {k} median in {r}", json.display()))
+    };
+    Ok((get("rollout")?, get("single")?))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// Runs `vgrasp bench physics`.
 pub fn run(args: &PhysicsArgs) -> Result<()> {
     anyhow::ensure!(args.seconds > 0.0, "--seconds must be positive");
     anyhow::ensure!(args.agents > 0, "--agents must be at least 1");
-    let mut cfg = EnvConfig::default();
-    cfg.object.kinds = vec![ObjectKind::Sphere];
-    cfg.object.lambda_range = [0.875, 0.875]; // a 7 cm sphere, as in the MuJoCo anchor
-    let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
-    let spec = HandSpec::default();
-    let sub = cfg.substeps;
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
+    anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
+    let mut rng = Rng::seed_from_u64(0);
+    let dt = SimConfig::default().dt;
 
-    // one environment, physics only, one core
-    let mut env = GraspEnv::new(cfg.clone(), spec.clone(), &reference)?;
-    env.reset(Some(0));
-    if args.scenario == Scenario::Closed {
-        for _ in 0..90 {
-            env.physics_steps(&targets(Scenario::Closed, &mut rng), sub)?;
+    // the anchor scene, physics only, one core; alternating with MuJoCo when asked
+    let mujoco_scenario = match (&args.mujoco, args.scenario.mujoco_name()) {
+        (Some(_), None) => anyhow::bail!("--mujoco has no {:?} scenario", args.scenario),
+        (Some(dir), Some(name)) => Some((dir, name)),
+        (None, _) => None,
+    };
+    let (mut ours, mut tips, mut pen) = (Vec::new(), 0.0, 0.0f64);
+    let (mut mj_rollout, mut mj_single) = (Vec::new(), Vec::new());
+    for _ in 0..args.repeats {
+        let r = physics_rate(args.scenario, args.seconds, &mut rng)?;
+        ours.push(r.steps_per_second);
+        tips += r.tips / args.repeats as f64;
+        pen = pen.max(r.max_penetration);
+        if let Some((dir, name)) = mujoco_scenario {
+            let (rollout, single) = mujoco_rate(dir, &args.python, name, args.seconds)?;
+            mj_rollout.push(rollout);
+            mj_single.push(single);
         }
     }
-    let mut steps = 0u64;
-    let mut contact_sum = 0usize;
-    let mut samples = 0usize;
-    let start = Instant::now();
-    while start.elapsed().as_secs_f64() < args.seconds {
-        for _ in 0..30 {
-            env.physics_steps(&targets(args.scenario, &mut rng), sub)?;
-            steps += sub as u64;
+    let physics = median(&mut ours);
+    let mujoco = mujoco_scenario.map(|_| {
+        let rollout = median(&mut mj_rollout);
+        MujocoReport {
+            physics_steps_per_second: rollout,
+            single_steps_per_second: median(&mut mj_single),
+            ratio: physics / rollout,
         }
-        contact_sum += env.tips_in_contact();
-        samples += 1;
-    }
-    let secs = start.elapsed().as_secs_f64();
-    let physics = steps as f64 / secs;
+    });
 
     // the pool, full control steps (observation, reward, metrics), 1 and 2 threads
+    let mut cfg = EnvConfig::default();
+    cfg.object.kinds = vec![ObjectKind::Sphere];
+    let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
+    let spec = HandSpec::default();
     let mut pool_rates = std::collections::BTreeMap::new();
     for threads in [1usize, 2] {
         let mut pool = EnvPool::new(args.agents, threads, &cfg, &spec, &reference)?;
         pool.reset(Some(0));
         let mut actions = vec![0.0f32; args.agents * ACT_DIM];
+        let pool_scenario = match args.scenario {
+            Scenario::Closed => Scenario::Open, // residual actions of 0: the reference grasp
+            s => s,
+        };
         let mut n = 0u64;
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < args.seconds {
             for i in 0..args.agents {
-                let t = targets(args.scenario, &mut rng);
+                let t = targets(pool_scenario, &mut rng);
                 for j in 0..ACT_DIM {
                     actions[i * ACT_DIM + j] = t[j] as f32;
                 }
@@ -124,27 +259,34 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     }
     let report = PhysicsReport {
         scenario: args.scenario,
-        dt: cfg.dt(),
+        dt,
         physics_steps_per_second: physics,
-        sim_seconds_per_second: physics * cfg.dt(),
+        sim_seconds_per_second: physics * dt,
+        pool_scaling: pool_rates["2"] / pool_rates["1"],
         pool_steps_per_second: pool_rates,
-        mean_tips_in_contact: contact_sum as f64 / samples.max(1) as f64,
+        mean_tips_in_contact: tips,
+        max_penetration_mm: 1e3 * pen,
+        mujoco,
     };
     #[allow(clippy::print_stdout)]
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "scenario            {:?} (dt {:.5} s, {} substeps per control step)",
-            args.scenario,
-            cfg.dt(),
-            sub
+            "scenario            {:?} (the MuJoCo anchor's scene; dt {:.5} s, {SUBSTEPS} steps per control step)",
+            args.scenario, dt
         );
         println!(
-            "physics steps/s     {:.0} (one core; {:.1} tips in contact on average)",
-            physics, report.mean_tips_in_contact
+            "physics steps/s     {:.0} (one core, median of {}; {:.1} tips in contact, max penetration {:.2} mm)",
+            physics, args.repeats, report.mean_tips_in_contact, report.max_penetration_mm
         );
         println!("sim seconds/s       {:.1}", report.sim_seconds_per_second);
+        if let Some(m) = &report.mujoco {
+            println!(
+                "MuJoCo, same run    {:.0} steps/s (rollout, C loop), {:.0} (Python loop); ours / MuJoCo = {:.2}x",
+                m.physics_steps_per_second, m.single_steps_per_second, m.ratio
+            );
+        }
         for (t, r) in &report.pool_steps_per_second {
             println!(
                 "pool steps/s        {:.0} ({} envs, {t} thread{})",
@@ -153,6 +295,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
                 if t == "1" { "" } else { "s" }
             );
         }
+        println!("pool 2 / 1 threads  {:.2}x", report.pool_scaling);
     }
     Ok(())
 }
@@ -206,7 +349,6 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<(f64, u
 
 /// Runs `vgrasp bench train`.
 pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
-    use anyhow::Context as _;
     let path = args
         .config
         .clone()

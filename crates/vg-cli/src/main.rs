@@ -136,6 +136,9 @@ fn run_pose(args: &PoseArgs, progress: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let level = match cli.verbose {

@@ -78,17 +78,23 @@ pub struct EnvConfig {
     pub control_hz: f64,
     /// Physics steps per control step. Default 4 (dt = 1/120 s at 30 Hz).
     pub substeps: usize,
-    /// Solver iterations per physics step. Default 2.
+    /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (1).
     pub solver_iterations: usize,
+    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (4).
+    #[serde(default = "default_pgs_iterations")]
+    pub pgs_iterations: usize,
     /// Contact prediction distance, m. Default 0.002.
     pub prediction_distance: f64,
     /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
     /// default is most of a fingertip's radius at hand scale).
     pub allowed_penetration: f64,
-    /// Natural frequency of the soft contact constraints, Hz. Default 240: at rapier's 30 Hz a
-    /// 0.1 kg object squeezed by the fingers sank 4-6 mm into a fingertip; 120 Hz gave 0.8 mm
-    /// and 240 Hz 0.6 mm (2 solver iterations, tracking the reference on a λ = 0.75 sphere).
+    /// Natural frequency of the soft contact constraints, Hz (twice this against fixed
+    /// bodies). Default: [`SimConfig`]'s (240).
     pub contact_frequency: f64,
+    /// Natural frequency of contacts with fixed bodies, Hz. Default: none, twice
+    /// `contact-frequency`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_contact_frequency: Option<f64>,
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
@@ -115,10 +121,12 @@ impl Default for EnvConfig {
         EnvConfig {
             control_hz: 30.0,
             substeps: 4,
-            solver_iterations: 2,
-            prediction_distance: 0.002,
+            solver_iterations: SimConfig::default().solver_iterations,
+            pgs_iterations: SimConfig::default().pgs_iterations,
+            prediction_distance: SimConfig::default().prediction_distance,
             allowed_penetration: 0.0005,
-            contact_frequency: 240.0,
+            contact_frequency: SimConfig::default().contact_frequency,
+            static_contact_frequency: None,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
@@ -159,6 +167,12 @@ impl EnvConfig {
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));
         }
+        self.sim_config().validate().map_err(|e| match e {
+            vg_hand::HandError::InvalidSpec { field, reason } => {
+                EnvError::Config(format!("env.{field}: {reason}"))
+            }
+            other => EnvError::Config(format!("env: {other}")),
+        })?;
         self.object.validate()?;
         self.reward.validate()?;
         Ok(())
@@ -173,10 +187,17 @@ impl EnvConfig {
         SimConfig {
             dt: self.dt(),
             solver_iterations: self.solver_iterations,
+            pgs_iterations: self.pgs_iterations,
             prediction_distance: self.prediction_distance,
+            contact_frequency: self.contact_frequency,
+            static_contact_frequency: self.static_contact_frequency,
             ..SimConfig::default()
         }
     }
+}
+
+fn default_pgs_iterations() -> usize {
+    SimConfig::default().pgs_iterations
 }
 
 /// What one step measured, beside the reward.
@@ -460,10 +481,6 @@ impl GraspEnv {
         let mut world = self.cfg.sim_config().world().expect("validated settings");
         world.integration_parameters.normalized_allowed_linear_error =
             self.cfg.allowed_penetration as f32;
-        world
-            .integration_parameters
-            .contact_softness
-            .natural_frequency = self.cfg.contact_frequency as f32;
         let hand = HandBuilder::new(self.spec.clone())
             .palm_pose(self.palm_pose)
             .insert(&mut world)

@@ -36,6 +36,7 @@
 
 #![warn(missing_docs)]
 
+pub mod anchor;
 pub mod error;
 pub mod kinematics;
 pub mod morphology;

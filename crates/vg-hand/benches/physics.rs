@@ -1,0 +1,44 @@
+//! Criterion benchmarks of the hand's physics on the MuJoCo anchor scene ([`vg_hand::anchor`]).
+//!
+//! `cargo bench -p vg-hand --bench physics`. One iteration is one control period (4 physics
+//! steps at 1/120 s). These are for tracking our own changes; the ratio against MuJoCo comes from
+//! `vgrasp bench physics --mujoco DIR`, which measures both in the same run.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::{RngExt, SeedableRng};
+use vg_hand::SimConfig;
+use vg_hand::anchor::{AnchorScene, closing_targets};
+
+fn closed(c: &mut Criterion) {
+    let mut scene = AnchorScene::closed(SimConfig::default()).expect("anchor scene");
+    let close = closing_targets();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
+    c.bench_function("anchor closed: control period (4 steps)", |b| {
+        b.iter(|| {
+            let t: [f64; 20] =
+                std::array::from_fn(|j| (close[j] + rng.random_range(-0.5..0.5)).clamp(-4.0, 4.0));
+            scene.control_step(&t);
+        })
+    });
+    assert_eq!(scene.tips_in_contact(), 5, "the closed grasp fell apart");
+}
+
+fn random(c: &mut Criterion) {
+    let mut scene = AnchorScene::new(SimConfig::default()).expect("anchor scene");
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
+    let mut n = 0usize;
+    c.bench_function("anchor random: control period (4 steps)", |b| {
+        b.iter(|| {
+            if n % 90 == 89 {
+                scene = AnchorScene::new(SimConfig::default()).expect("anchor scene");
+            }
+            n += 1;
+            let t: [f64; 20] = std::array::from_fn(|_| rng.random_range(-4.0..4.0));
+            scene.control_step(&t);
+        })
+    });
+    assert!(scene.sim().is_finite());
+}
+
+criterion_group!(benches, closed, random);
+criterion_main!(benches);

@@ -1,0 +1,251 @@
+//! The MuJoCo anchor scene in rapier: the hand, sphere and floor of
+//! `../shared/bench/mujoco-hand/hand.xml`, for measuring our physics against MuJoCo's on the
+//! same model (`vgrasp bench physics`, the criterion benches of this crate).
+//!
+//! What is mirrored (MuJoCo value → here):
+//! - palm box 0.09 × 0.02 × 0.09 m, 0.5 kg, fixed, facing the floor, its underside 0.5 mm into
+//!   the top of the sphere;
+//! - five fingers with the anchor's knuckles, base frames and phalanx lengths (thumb
+//!   4.0/3.2/2.5 cm, index 4.5/2.5/2.0, middle 5.0/3.0/2.2, ring 4.7/2.8/2.1, pinky
+//!   3.7/2.1/1.8), capsules of radius 8 mm and 0.03 kg, a 9 mm fingertip ball;
+//! - Table-1 limits (the anchor's), joint damping 0.01 N·m·s, armature 0.0005 kg·m²;
+//! - velocity actuators `kv` 0.05 N·m·s/rad, ±1 N·m, ±4 rad/s → force-based velocity motors with
+//!   the same gain, force and velocity limits;
+//! - a free sphere of radius 3.5 cm and 0.1 kg on a ground plane, friction 1 everywhere;
+//! - dt 1/120 s, control held over 4 steps (30 Hz).
+//!
+//! The MuJoCo palm frame has the fingers along its `+Z` and the palm side at `-Y`; ours has them
+//! along `+Y` and `+Z` (see [`crate::spec`]), so a MuJoCo palm-frame point `(x, y, z)` is
+//! `(x, z, -y)` here.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, RigidBodyHandle, Vector};
+
+use crate::sim::{HandBuilder, HandSim, SimConfig};
+use crate::{FingerSpec, HandError, HandSpec, NUM_JOINTS};
+
+/// Sphere radius, m.
+pub const SPHERE_RADIUS: f64 = 0.035;
+/// Sphere mass, kg.
+pub const SPHERE_MASS: f64 = 0.1;
+/// Physics steps per control period (the anchor's 4 at 1/120 s: 30 Hz control).
+pub const SUBSTEPS: usize = 4;
+/// Seconds the `closed` start is held with [`closing_targets`] before a measurement.
+pub const SETTLE_SECONDS: f64 = 0.5;
+
+/// The anchor's closed state, degrees, in [`crate::JOINT_NAMES`] order: the joint angles MuJoCo
+/// reaches after its 2 s of [`closing_targets`] (`bench_physics.py`'s `make_scenario`, printed
+/// from `d.joint(..).qpos`). Closing from the open hand in rapier stops elsewhere (the sphere
+/// rolls less under the preloaded palm and the thumb stays 3 mm short), so the `closed`
+/// scenario starts from MuJoCo's state instead.
+pub const MUJOCO_CLOSED_DEG: [f64; NUM_JOINTS] = [
+    51.68, -50.04, 90.26, 90.41, 84.87, -20.06, 80.0, 45.19, 50.63, -1.47, 70.63, 45.15, 58.56,
+    13.63, 61.38, 45.13, 90.15, 18.55, 90.2, 45.23,
+];
+/// The sphere's centre in MuJoCo's closed state, world frame, m.
+pub const MUJOCO_CLOSED_SPHERE: [f64; 3] = [-0.00024, -0.00628, 0.03492];
+
+/// The anchor's hand as a [`HandSpec`].
+pub fn spec() -> HandSpec {
+    let mut spec = HandSpec::default();
+    spec.palm.half_extents = [0.045, 0.045, 0.01];
+    spec.palm.mass = 0.5;
+    spec.phalanx_mass = 0.03;
+    spec.tip_radius = 0.009;
+    spec.friction = 1.0;
+    spec.motor.velocity_gain = 0.05;
+    spec.motor.max_force = 1.0;
+    spec.motor.max_velocity = 4.0;
+    spec.motor.joint_damping = 0.01;
+    spec.motor.armature = 0.0005;
+    let finger = |knuckle_mj: [f64; 3], dir: [f64; 3], lengths: [f64; 3], old: &FingerSpec| {
+        let [x, y, z] = knuckle_mj;
+        FingerSpec {
+            knuckle: [x, z, -y],
+            rest_direction: dir,
+            palmar_normal: [0.0, 0.0, 1.0],
+            lengths,
+            radii: [0.008; 3],
+            length_scale: 1.0,
+            limits: old.limits,
+        }
+    };
+    spec.thumb = finger(
+        [0.032, -0.004, -0.045],
+        [0.4, -1.0, 0.0],
+        [0.040, 0.032, 0.025],
+        &spec.thumb,
+    );
+    let straight = [0.0, 1.0, 0.0];
+    spec.index = finger(
+        [0.030, 0.0, 0.045],
+        straight,
+        [0.045, 0.025, 0.020],
+        &spec.index,
+    );
+    spec.middle = finger(
+        [0.010, 0.0, 0.045],
+        straight,
+        [0.050, 0.030, 0.022],
+        &spec.middle,
+    );
+    spec.ring = finger(
+        [-0.010, 0.0, 0.045],
+        straight,
+        [0.047, 0.028, 0.021],
+        &spec.ring,
+    );
+    spec.pinky = finger(
+        [-0.030, 0.0, 0.045],
+        straight,
+        [0.037, 0.021, 0.018],
+        &spec.pinky,
+    );
+    spec
+}
+
+/// The palm's world pose: centre 7.95 cm above the floor, palm side facing down, fingers along
+/// world `-Y` (the anchor's `euler="90 0 0"` composed with the frame change above).
+pub fn palm_pose() -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Vector3::new(0.0, 0.0, 0.0795).into(),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+    )
+}
+
+/// The anchor's "keep closing" control: every flexion joint at +2 rad/s, thumb abduction at
+/// -1 rad/s, the other abductions at 0.
+pub fn closing_targets() -> [f64; NUM_JOINTS] {
+    std::array::from_fn(|j| match (j / 4, j % 4) {
+        (0, 1) => -1.0,
+        (_, 1) => 0.0,
+        _ => 2.0,
+    })
+}
+
+/// The anchor scene: the hand, a floor and the sphere resting on it under the palm.
+pub struct AnchorScene {
+    sim: HandSim,
+    sphere: RigidBodyHandle,
+}
+
+impl AnchorScene {
+    /// The scene at rest, hand open, with `config`'s world settings.
+    pub fn new(config: SimConfig) -> Result<Self, HandError> {
+        let mut sim = HandBuilder::new(spec())
+            .palm_pose(palm_pose())
+            .config(config)
+            .build()?;
+        sim.insert_scene(
+            ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(1.0),
+        );
+        let (sphere, _) = sim.insert_object(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.0, -0.020, SPHERE_RADIUS as f32))
+                .can_sleep(false),
+            ColliderBuilder::ball(SPHERE_RADIUS as f32)
+                .mass(SPHERE_MASS as f32)
+                .friction(1.0),
+        );
+        Ok(AnchorScene { sim, sphere })
+    }
+
+    /// The `closed` scenario's start: the hand and sphere placed in MuJoCo's closed state
+    /// ([`MUJOCO_CLOSED_DEG`], [`MUJOCO_CLOSED_SPHERE`]; angles clamped into the limits), then
+    /// [`SETTLE_SECONDS`] of [`closing_targets`].
+    pub fn closed(config: SimConfig) -> Result<Self, HandError> {
+        let mut scene = Self::new(config)?;
+        scene
+            .sim
+            .set_joint_angles(&MUJOCO_CLOSED_DEG.map(f64::to_radians));
+        let [x, y, z] = MUJOCO_CLOSED_SPHERE.map(|c| c as f32);
+        let body = &mut scene.sim.world_mut().bodies[scene.sphere];
+        body.set_translation(Vector::new(x, y, z), true);
+        let steps = (SETTLE_SECONDS / scene.sim.dt()).round() as usize;
+        scene.sim.set_joint_velocity_targets(&closing_targets());
+        for _ in 0..steps {
+            scene.sim.step();
+        }
+        Ok(scene)
+    }
+
+    /// Holds `targets` (rad/s) for one control period of [`SUBSTEPS`] physics steps.
+    pub fn control_step(&mut self, targets: &[f64; NUM_JOINTS]) {
+        self.sim.set_joint_velocity_targets(targets);
+        for _ in 0..SUBSTEPS {
+            self.sim.step();
+        }
+    }
+
+    /// The hand and its world.
+    pub fn sim(&self) -> &HandSim {
+        &self.sim
+    }
+
+    /// The hand and its world, mutable.
+    pub fn sim_mut(&mut self) -> &mut HandSim {
+        &mut self.sim
+    }
+
+    /// The sphere's centre in the world, m.
+    pub fn sphere_center(&self) -> Point3<f64> {
+        let t = self.sim.world().bodies[self.sphere].translation();
+        Point3::new(t.x as f64, t.y as f64, t.z as f64)
+    }
+
+    /// How many fingertip balls touch the sphere: their surfaces within 1 mm of it.
+    pub fn tips_in_contact(&self) -> usize {
+        let c = self.sphere_center();
+        let r = SPHERE_RADIUS + self.sim.hand().spec().tip_radius + 1e-3;
+        let palm = self.sim.hand().palm_pose();
+        self.sim
+            .fingertips()
+            .iter()
+            .filter(|p| (palm * **p - c).norm() <= r)
+            .count()
+    }
+
+    /// Deepest fingertip-ball penetration into the sphere, m (0 when none overlaps).
+    pub fn max_tip_penetration(&self) -> f64 {
+        let c = self.sphere_center();
+        let r = SPHERE_RADIUS + self.sim.hand().spec().tip_radius;
+        let palm = self.sim.hand().palm_pose();
+        self.sim
+            .fingertips()
+            .iter()
+            .map(|p| r - (palm * *p - c).norm())
+            .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn anchor_spec_is_valid_and_mirrors_the_mujoco_frames() {
+        let spec = spec();
+        spec.validate().unwrap();
+        // index knuckle: MuJoCo palm (0.030, 0, 0.045) -> (0.030, 0.045, 0)
+        assert_eq!(spec.index.knuckle, [0.030, 0.045, 0.0]);
+        // palm side faces the floor, fingers run along world -Y
+        let p = palm_pose();
+        assert!((p * Vector3::z() + Vector3::z()).norm() < 1e-12);
+        assert!((p * Vector3::y() + Vector3::y()).norm() < 1e-12);
+        // the palm underside sits 0.5 mm into the top of the sphere
+        let underside = p.translation.vector.z - spec.palm.half_extents[2];
+        assert!((underside - (2.0 * SPHERE_RADIUS - 0.0005)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn closing_puts_every_fingertip_on_the_sphere() {
+        let scene = AnchorScene::closed(SimConfig::default()).unwrap();
+        assert!(scene.sim().is_finite());
+        assert_eq!(scene.tips_in_contact(), 5, "tips touching after closing");
+        assert!(
+            scene.max_tip_penetration() < 1e-3,
+            "penetration {} m",
+            scene.max_tip_penetration()
+        );
+    }
+}
