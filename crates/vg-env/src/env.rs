@@ -78,9 +78,9 @@ pub struct EnvConfig {
     pub control_hz: f64,
     /// Physics steps per control step. Default 4 (dt = 1/120 s at 30 Hz).
     pub substeps: usize,
-    /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (1).
+    /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (2).
     pub solver_iterations: usize,
-    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (4).
+    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (2).
     #[serde(default = "default_pgs_iterations")]
     pub pgs_iterations: usize,
     /// Contact prediction distance, m. Default 0.002.
@@ -88,13 +88,12 @@ pub struct EnvConfig {
     /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
     /// default is most of a fingertip's radius at hand scale).
     pub allowed_penetration: f64,
-    /// Natural frequency of the soft contact constraints, Hz (twice this against fixed
-    /// bodies). Default: [`SimConfig`]'s (240).
+    /// Natural frequency of the soft contact constraints between moving bodies, Hz. Default:
+    /// [`SimConfig`]'s (240).
     pub contact_frequency: f64,
-    /// Natural frequency of contacts with fixed bodies, Hz. Default: none, twice
-    /// `contact-frequency`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub static_contact_frequency: Option<f64>,
+    /// Natural frequency of contacts with fixed bodies (the object on its support during an
+    /// episode, the palm), Hz. Default: [`SimConfig`]'s (60).
+    pub static_contact_frequency: f64,
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
@@ -126,7 +125,7 @@ impl Default for EnvConfig {
             prediction_distance: SimConfig::default().prediction_distance,
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
-            static_contact_frequency: None,
+            static_contact_frequency: SimConfig::default().static_contact_frequency,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
@@ -163,6 +162,7 @@ impl EnvConfig {
         pos("lost-distance", self.lost_distance)?;
         pos("allowed-penetration", self.allowed_penetration)?;
         pos("contact-frequency", self.contact_frequency)?;
+        pos("static-contact-frequency", self.static_contact_frequency)?;
         pos("sim-d-min", self.sim_d_min)?;
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));

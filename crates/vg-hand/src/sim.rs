@@ -80,44 +80,43 @@ pub struct SimConfig {
     /// Physics time step, s. Default `1/120`.
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
-    /// matrices with their Coriolis terms, the largest share of a step). Default `1`: on the
-    /// closed anchor grasp ([`crate::anchor`]) 1 x 4 PGS sweeps steps 1.4-1.6x faster than
-    /// 2 x 2, with the same five fingertips on the sphere and less penetration (0.76 against
-    /// 0.84 mm at most), and the environment's accuracy tests pass with it.
+    /// matrices with their Coriolis terms, the largest share of a step). Default `2`. One
+    /// iteration with 4 PGS sweeps steps 1.4-1.6x faster and keeps the closed anchor grasp
+    /// ([`crate::anchor`]) and the accuracy tests, but holds worse under gravity: a closed hand
+    /// let a 0.1 kg sphere slip 1.2 cm in 1 s (2.3 mm with 2 x 2), and a trained policy's hold
+    /// test succeeded in 6 of 10 episodes (9 of 10 with 2 x 2, 10 of 10 with 4 x 4).
     pub solver_iterations: usize,
     /// Projected Gauss-Seidel sweeps inside each solver iteration (rapier's
     /// `num_internal_pgs_iterations`); unlike `solver-iterations`, an extra sweep does not
-    /// recompute the multibody mass matrices, so it costs little. Default `4`: with 1 x 2 the
-    /// closed hand pressed its fingertips 1.8 mm into the sphere, with 1 x 3 it lost a fingertip
-    /// now and then (4.2 of 5 in contact on average).
+    /// recompute the multibody mass matrices, so it costs little. Default `2`: with 2 x 1 the
+    /// closed hand dropped a sphere in 6 of 9 trials, with 2 x 2 in none.
     pub pgs_iterations: usize,
     /// Distance at which rapier starts predictive contacts, m. Default `0.002` (rapier's 2 cm
     /// default is too large at hand scale).
     pub prediction_distance: f64,
     /// Gravity in the world frame, m/s². Default `[0, 0, -9.81]` (Z up).
     pub gravity: [f64; 3],
-    /// Natural frequency of rapier's soft contact constraints between moving bodies, Hz;
-    /// contacts with a fixed body use twice this (rapier's ratio). Default `60` (rapier's is
-    /// 30). With one solver iteration, stiffer contacts lose the grip: a closed hand let a
-    /// 0.1 kg sphere slip 1.2 cm in 1 s at 60 and 90 Hz, 3.3 cm at 120 and fall at 240; softer
-    /// ones let the fingertips sink deeper (the environment's tracking test stays under 1 mm).
+    /// Natural frequency of rapier's soft contact constraints between moving bodies, Hz.
+    /// Default `240` (rapier's is 30): at 30 a 0.1 kg object squeezed by the fingers sank 4-6 mm
+    /// into a fingertip, at 120 0.8 mm, at 240 0.6 mm.
     pub contact_frequency: f64,
-    /// Natural frequency of contacts with a fixed body (the palm, a floor), Hz. Default: none,
-    /// twice `contact-frequency`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub static_contact_frequency: Option<f64>,
+    /// Natural frequency of contacts with a fixed body (the palm, a support, a floor), Hz.
+    /// Default `60` (rapier's). Stiffer ones lose held objects: with a trained policy, 4 x 4
+    /// solver iterations and 240 Hz moving contacts, the hold test succeeded in 10 of 10
+    /// episodes at 60 Hz and in 1-2 of 10 at 120 and 480 Hz.
+    pub static_contact_frequency: f64,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             dt: 1.0 / 120.0,
-            solver_iterations: 1,
-            pgs_iterations: 4,
+            solver_iterations: 2,
+            pgs_iterations: 2,
             prediction_distance: 0.002,
             gravity: [0.0, 0.0, -9.81],
-            contact_frequency: 60.0,
-            static_contact_frequency: None,
+            contact_frequency: 240.0,
+            static_contact_frequency: 60.0,
         }
     }
 }
@@ -150,12 +149,10 @@ impl SimConfig {
             ));
         }
         for (field, v) in [
-            ("contact-frequency", Some(self.contact_frequency)),
+            ("contact-frequency", self.contact_frequency),
             ("static-contact-frequency", self.static_contact_frequency),
         ] {
-            if let Some(v) = v
-                && !(v.is_finite() && v > 0.0)
-            {
+            if !(v.is_finite() && v > 0.0) {
                 return Err(HandError::invalid(
                     field,
                     format!("must be positive, got {v}"),
@@ -188,10 +185,8 @@ impl SimConfig {
         p.num_internal_pgs_iterations = self.pgs_iterations;
         // normalized_* values are multiplied by length_unit (1 m).
         p.normalized_prediction_distance = self.prediction_distance as f32;
-        let f = self.contact_frequency as f32;
-        p.contact_softness.natural_frequency = f;
-        p.static_contact_softness.natural_frequency =
-            self.static_contact_frequency.map_or(2.0 * f, |s| s as f32);
+        p.contact_softness.natural_frequency = self.contact_frequency as f32;
+        p.static_contact_softness.natural_frequency = self.static_contact_frequency as f32;
     }
 }
 
