@@ -7,6 +7,8 @@
 
 use std::time::Instant;
 
+use rand::{RngExt, SeedableRng};
+
 use vg_hand::SimConfig;
 use vg_hand::anchor::{AnchorScene, SUBSTEPS, closing_targets};
 
@@ -29,14 +31,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut scene = AnchorScene::closed(config)?;
     let start_center = scene.sphere_center();
     let close = closing_targets();
-    let mut state = 1u64;
-    let mut noise = move || {
-        // xorshift: no rand dependency for an example
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
+    let mut noise = move || rng.random_range(-0.5..0.5);
     let (mut steps, mut tips, mut samples) = (0usize, 0usize, 0usize);
     let (mut pen_max, mut pen_sum) = (0.0f64, 0.0f64);
     let start = Instant::now();
