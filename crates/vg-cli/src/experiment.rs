@@ -48,6 +48,35 @@ pub struct PaperArgs {
     /// Root seed of the training runs.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Evaluate the runs already in the runs folder (those with a policy.json) instead of
+    /// training them again; their training time is read from their metrics.csv.
+    #[arg(long)]
+    pub reuse: bool,
+}
+
+/// A finished run's training time, s: its last `charts/global_step` over `charts/SPS` (the
+/// average rate since the start) in metrics.csv.
+fn recorded_train_seconds(run: &std::path::Path) -> Result<f64> {
+    let path = run.join("metrics.csv");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let last: Vec<&str> = lines
+        .rfind(|l| !l.trim().is_empty())
+        .with_context(|| format!("{}: no rows", path.display()))?
+        .split(',')
+        .collect();
+    let col = |name: &str| -> Result<f64> {
+        let i = header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{}: no {name} column", path.display()))?;
+        last.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .with_context(|| format!("{}: {name} in the last row is not a number", path.display()))
+    };
+    Ok(col("charts/global_step")? / col("charts/SPS")?)
 }
 
 /// Where an evaluation row comes from and what the paper reported for it.
@@ -92,6 +121,11 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let mut train_seconds = Vec::new();
     let mut train_mode = |mode: &str| -> Result<PathBuf> {
         let out = runs_dir.join(mode);
+        if args.reuse && out.join("policy.json").is_file() {
+            log::info!("reusing {}", out.display());
+            train_seconds.push((mode.to_string(), recorded_train_seconds(&out)?));
+            return Ok(out);
+        }
         let t = Instant::now();
         log::info!("training {mode} into {}", out.display());
         train(

@@ -94,6 +94,12 @@ pub struct EnvConfig {
     /// Natural frequency of contacts with fixed bodies (the object on its support during an
     /// episode, the palm), Hz. Default: [`SimConfig`]'s (60).
     pub static_contact_frequency: f64,
+    /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]).
+    /// Default `[4, 4]`: converged where the training settings are not. The bundled policy's
+    /// grasps (sphere, λ 0.75, 10 episodes) held in 10 of 10 at 4 x 4 and in 6 of 10 at 2 x 2
+    /// and at 1 x 4, and stepping 4 x 4 costs nothing that matters after an episode. `[solver-iterations, pgs-iterations]`
+    /// measures the hold at the training settings.
+    pub hold_solver: [usize; 2],
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
@@ -126,6 +132,7 @@ impl Default for EnvConfig {
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
+            hold_solver: [4, 4],
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
@@ -166,6 +173,12 @@ impl EnvConfig {
         pos("sim-d-min", self.sim_d_min)?;
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));
+        }
+        if self.hold_solver.contains(&0) {
+            return Err(EnvError::Config(format!(
+                "env.hold-solver: both counts must be at least 1, got {:?}",
+                self.hold_solver
+            )));
         }
         self.sim_config().validate().map_err(|e| match e {
             vg_hand::HandError::InvalidSpec { field, reason } => {
@@ -724,8 +737,10 @@ impl GraspEnv {
         o[198] = m.centroid_dist as f32;
     }
 
-    /// The hold test of a finished episode: the motors hold the final pose, gravity is turned on
-    /// for the object and the world runs `seconds`; reports how far the object moved.
+    /// The hold test of a finished episode: the motors hold the final pose, the support is
+    /// removed (the object turns dynamic, with the object's `damping`) and the world runs
+    /// `seconds` under gravity with the `hold-solver` iterations; reports how far the object
+    /// moved.
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
         let steps = (seconds / self.cfg.dt()).round() as usize;
         let Some(s) = self.scene.as_mut() else {
@@ -735,11 +750,16 @@ impl GraspEnv {
         s.hand.set_joint_position_targets(&mut s.world, &angles);
         let start = s.world.bodies[s.object].translation();
         {
+            let damping = self.cfg.object.damping as f32;
             let rb = &mut s.world.bodies[s.object];
             rb.set_body_type(rapier3d::prelude::RigidBodyType::Dynamic, true);
-            rb.set_linear_damping(0.0);
-            rb.set_angular_damping(0.0);
+            rb.set_linear_damping(damping);
+            rb.set_angular_damping(damping);
         }
+        // the next reset builds a new world, so these need no restoring
+        let p = &mut s.world.integration_parameters;
+        p.num_solver_iterations = self.cfg.hold_solver[0];
+        p.num_internal_pgs_iterations = self.cfg.hold_solver[1];
         for _ in 0..steps {
             s.world.step();
         }

@@ -83,8 +83,8 @@ pub struct SimConfig {
     /// matrices with their Coriolis terms, the largest share of a step). Default `2`. One
     /// iteration with 4 PGS sweeps steps 1.4-1.6x faster and keeps the closed anchor grasp
     /// ([`crate::anchor`]) and the accuracy tests, but holds worse under gravity: a closed hand
-    /// let a 0.1 kg sphere slip 1.2 cm in 1 s (2.3 mm with 2 x 2), and a trained policy's hold
-    /// test succeeded in 6 of 10 episodes (9 of 10 with 2 x 2, 10 of 10 with 4 x 4).
+    /// let a 0.1 kg sphere slip 1.2 cm in 1 s (2.3 mm with 2 x 2), and the hold test of a policy
+    /// trained at 1 x 4 succeeded in 6 of 10 episodes (9 of 10 with 2 x 2, 10 of 10 with 4 x 4).
     pub solver_iterations: usize,
     /// Projected Gauss-Seidel sweeps inside each solver iteration (rapier's
     /// `num_internal_pgs_iterations`); unlike `solver-iterations`, an extra sweep does not
