@@ -504,3 +504,24 @@ pub(crate) fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
     staged.commit()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::recorded_train_seconds;
+
+    #[test]
+    fn train_seconds_come_from_the_last_metrics_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("metrics.csv");
+        std::fs::write(
+            &csv,
+            "charts/global_step,charts/SPS\n5760,2000\n11520,3000\n\n",
+        )
+        .unwrap();
+        let s = recorded_train_seconds(dir.path()).unwrap();
+        assert!((s - 3.84).abs() < 1e-9, "{s}");
+        std::fs::write(&csv, "charts/global_step\n5760\n").unwrap();
+        let e = recorded_train_seconds(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("charts/SPS") && e.contains("metrics.csv"), "{e}");
+    }
+}

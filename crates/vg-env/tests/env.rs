@@ -191,6 +191,35 @@ fn bad_configs_name_the_field() {
             .to_string()
             .contains("control-hz")
     );
+    for (cfg, field) in [
+        (
+            EnvConfig {
+                pgs_iterations: 0,
+                ..Default::default()
+            },
+            "env.pgs-iterations",
+        ),
+        (
+            EnvConfig {
+                static_contact_frequency: f64::NAN,
+                ..Default::default()
+            },
+            "static-contact-frequency",
+        ),
+        (
+            EnvConfig {
+                hold_solver: [4, 0],
+                ..Default::default()
+            },
+            "env.hold-solver",
+        ),
+    ] {
+        let e = GraspEnv::new(cfg, HandSpec::default(), &r)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
     let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &r).unwrap();
     assert!(env.set_object(ObjectKind::Cube, -0.3).is_err());
     let _ = OBS_DIM;
