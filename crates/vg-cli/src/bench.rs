@@ -100,12 +100,13 @@ pub struct PhysicsReport {
 type Rng = rand_pcg::Pcg64Mcg;
 
 fn targets(scenario: Scenario, rng: &mut Rng) -> [f64; NUM_JOINTS] {
-    let close = anchor::closing_targets();
-    std::array::from_fn(|j| match scenario {
-        Scenario::Open => 0.0,
-        Scenario::Closed => (close[j] + rng.random_range(-0.5..0.5)).clamp(-4.0, 4.0),
-        Scenario::Random => rng.random_range(-4.0..4.0),
-    })
+    match scenario {
+        Scenario::Open => [0.0; NUM_JOINTS],
+        Scenario::Closed => {
+            anchor::keep_closing(&std::array::from_fn(|_| rng.random_range(-0.5..0.5)))
+        }
+        Scenario::Random => std::array::from_fn(|_| rng.random_range(-4.0..4.0)),
+    }
 }
 
 struct PhysicsRun {
@@ -125,7 +126,10 @@ fn physics_rate(scenario: Scenario, seconds: f64, rng: &mut Rng) -> Result<Physi
     let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
     let mut spent = 0.0;
     while spent < seconds {
-        if scenario == Scenario::Random && control > 0 && control % 90 == 0 {
+        if scenario == Scenario::Random
+            && control > 0
+            && control.is_multiple_of(anchor::EPISODE_CONTROL_STEPS)
+        {
             scene = start_scene()?; // untimed, as the anchor's mj_setState
         }
         let t = targets(scenario, rng);
@@ -231,15 +235,15 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     cfg.object.kinds = vec![ObjectKind::Sphere];
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
     let spec = HandSpec::default();
+    let pool_scenario = match args.scenario {
+        Scenario::Closed => Scenario::Open, // residual actions of 0: the reference grasp
+        s => s,
+    };
     let mut pool_rates = std::collections::BTreeMap::new();
     for threads in [1usize, 2] {
         let mut pool = EnvPool::new(args.agents, threads, &cfg, &spec, &reference)?;
         pool.reset(Some(0));
         let mut actions = vec![0.0f32; args.agents * ACT_DIM];
-        let pool_scenario = match args.scenario {
-            Scenario::Closed => Scenario::Open, // residual actions of 0: the reference grasp
-            s => s,
-        };
         let mut n = 0u64;
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < args.seconds {

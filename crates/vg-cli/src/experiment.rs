@@ -58,23 +58,21 @@ pub struct PaperArgs {
 /// average rate since the start) in metrics.csv.
 fn recorded_train_seconds(run: &std::path::Path) -> Result<f64> {
     let path = run.join("metrics.csv");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let last: Vec<&str> = lines
-        .rfind(|l| !l.trim().is_empty())
-        .with_context(|| format!("{}: no rows", path.display()))?
-        .split(',')
-        .collect();
+    let (header, rows) = crate::learn::read_metrics(&path)?;
+    let last = rows
+        .last()
+        .with_context(|| format!("{}: no rows", path.display()))?;
     let col = |name: &str| -> Result<f64> {
         let i = header
             .iter()
-            .position(|h| *h == name)
+            .position(|h| h == name)
             .with_context(|| format!("{}: no {name} column", path.display()))?;
-        last.get(i)
-            .and_then(|v| v.parse::<f64>().ok())
-            .with_context(|| format!("{}: {name} in the last row is not a number", path.display()))
+        anyhow::ensure!(
+            last[i].is_finite(),
+            "{}: {name} in the last row is not a number",
+            path.display()
+        );
+        Ok(last[i])
     };
     Ok(col("charts/global_step")? / col("charts/SPS")?)
 }
@@ -515,7 +513,7 @@ mod tests {
         let csv = dir.path().join("metrics.csv");
         std::fs::write(
             &csv,
-            "charts/global_step,charts/SPS\n5760,2000\n11520,3000\n\n",
+            "charts/global_step,charts/SPS\n5760,2000\n11520,3000\n",
         )
         .unwrap();
         let s = recorded_train_seconds(dir.path()).unwrap();

@@ -268,7 +268,7 @@ fn install_ctrl_c() {
 }
 
 /// The metrics one `metrics.csv` row holds, by cleanrl's names.
-fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+pub(crate) fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut lines = text.lines();

@@ -81,7 +81,6 @@ pub struct EnvConfig {
     /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (2).
     pub solver_iterations: usize,
     /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (2).
-    #[serde(default = "default_pgs_iterations")]
     pub pgs_iterations: usize,
     /// Contact prediction distance, m. Default 0.002.
     pub prediction_distance: f64,
@@ -97,8 +96,8 @@ pub struct EnvConfig {
     /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]).
     /// Default `[4, 4]`: converged where the training settings are not. The bundled policy's
     /// grasps (sphere, λ 0.75, 10 episodes) held in 10 of 10 at 4 x 4 and in 6 of 10 at 2 x 2
-    /// and at 1 x 4, and stepping 4 x 4 costs nothing that matters after an episode. `[solver-iterations, pgs-iterations]`
-    /// measures the hold at the training settings.
+    /// and at 1 x 4, and stepping 4 x 4 costs nothing that matters after an episode.
+    /// `[solver-iterations, pgs-iterations]` measures the hold at the training settings.
     pub hold_solver: [usize; 2],
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
@@ -207,10 +206,6 @@ impl EnvConfig {
             ..SimConfig::default()
         }
     }
-}
-
-fn default_pgs_iterations() -> usize {
-    SimConfig::default().pgs_iterations
 }
 
 /// What one step measured, beside the reward.

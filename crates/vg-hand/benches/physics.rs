@@ -7,17 +7,15 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use vg_hand::SimConfig;
-use vg_hand::anchor::{AnchorScene, closing_targets};
+use vg_hand::anchor::{AnchorScene, EPISODE_CONTROL_STEPS, keep_closing};
 
 fn closed(c: &mut Criterion) {
     let mut scene = AnchorScene::closed(SimConfig::default()).expect("anchor scene");
-    let close = closing_targets();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
     c.bench_function("anchor closed: control period (4 steps)", |b| {
         b.iter(|| {
-            let t: [f64; 20] =
-                std::array::from_fn(|j| (close[j] + rng.random_range(-0.5..0.5)).clamp(-4.0, 4.0));
-            scene.control_step(&t);
+            let noise = std::array::from_fn(|_| rng.random_range(-0.5..0.5));
+            scene.control_step(&keep_closing(&noise));
         })
     });
     assert_eq!(scene.tips_in_contact(), 5, "the closed grasp fell apart");
@@ -29,7 +27,7 @@ fn random(c: &mut Criterion) {
     let mut n = 0usize;
     c.bench_function("anchor random: control period (4 steps)", |b| {
         b.iter(|| {
-            if n % 90 == 89 {
+            if n > 0 && n.is_multiple_of(EPISODE_CONTROL_STEPS) {
                 scene = AnchorScene::new(SimConfig::default()).expect("anchor scene");
             }
             n += 1;

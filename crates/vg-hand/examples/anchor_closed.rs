@@ -10,7 +10,7 @@ use std::time::Instant;
 use rand::{RngExt, SeedableRng};
 
 use vg_hand::SimConfig;
-use vg_hand::anchor::{AnchorScene, SUBSTEPS, closing_targets};
+use vg_hand::anchor::{AnchorScene, SUBSTEPS, keep_closing};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -30,15 +30,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let mut scene = AnchorScene::closed(config)?;
     let start_center = scene.sphere_center();
-    let close = closing_targets();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
-    let mut noise = move || rng.random_range(-0.5..0.5);
     let (mut steps, mut tips, mut samples) = (0usize, 0usize, 0usize);
     let (mut pen_max, mut pen_sum) = (0.0f64, 0.0f64);
     let start = Instant::now();
     while start.elapsed().as_secs_f64() < seconds {
-        let t: [f64; 20] = std::array::from_fn(|j| close[j] + noise());
-        scene.control_step(&t);
+        let noise = std::array::from_fn(|_| rng.random_range(-0.5..0.5));
+        scene.control_step(&keep_closing(&noise));
         steps += SUBSTEPS;
         tips += scene.tips_in_contact();
         let pen = scene.max_tip_penetration();

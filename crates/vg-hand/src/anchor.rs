@@ -123,6 +123,17 @@ pub fn closing_targets() -> [f64; NUM_JOINTS] {
     })
 }
 
+/// Control periods of one anchor episode (3 s at 30 Hz): the `random` scenario restarts from
+/// the open hand after each.
+pub const EPISODE_CONTROL_STEPS: usize = 90;
+
+/// The `closed` scenario's control: [`closing_targets`] plus `noise` (the anchor draws it
+/// uniformly in ±0.5 rad/s), clipped to the actuators' ±4 rad/s.
+pub fn keep_closing(noise: &[f64; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
+    let close = closing_targets();
+    std::array::from_fn(|j| (close[j] + noise[j]).clamp(-4.0, 4.0))
+}
+
 /// The anchor scene: the hand, a floor and the sphere resting on it under the palm.
 pub struct AnchorScene {
     sim: HandSim,
@@ -193,28 +204,25 @@ impl AnchorScene {
         Point3::new(t.x as f64, t.y as f64, t.z as f64)
     }
 
+    /// Each fingertip ball's surface distance to the sphere's, m, thumb first (negative when
+    /// they overlap).
+    pub fn tip_gaps(&self) -> [f64; 5] {
+        let c = self.sphere_center();
+        let r = SPHERE_RADIUS + self.sim.hand().spec().tip_radius;
+        self.sim
+            .hand()
+            .fingertips_world(self.sim.world())
+            .map(|p| (p - c).norm() - r)
+    }
+
     /// How many fingertip balls touch the sphere: their surfaces within 1 mm of it.
     pub fn tips_in_contact(&self) -> usize {
-        let c = self.sphere_center();
-        let r = SPHERE_RADIUS + self.sim.hand().spec().tip_radius + 1e-3;
-        let palm = self.sim.hand().palm_pose();
-        self.sim
-            .fingertips()
-            .iter()
-            .filter(|p| (palm * **p - c).norm() <= r)
-            .count()
+        self.tip_gaps().iter().filter(|&&g| g <= 1e-3).count()
     }
 
     /// Deepest fingertip-ball penetration into the sphere, m (0 when none overlaps).
     pub fn max_tip_penetration(&self) -> f64 {
-        let c = self.sphere_center();
-        let r = SPHERE_RADIUS + self.sim.hand().spec().tip_radius;
-        let palm = self.sim.hand().palm_pose();
-        self.sim
-            .fingertips()
-            .iter()
-            .map(|p| r - (palm * *p - c).norm())
-            .fold(0.0, f64::max)
+        self.tip_gaps().iter().fold(0.0, |m, &g| m.max(-g))
     }
 }
 
