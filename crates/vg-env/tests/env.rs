@@ -273,3 +273,40 @@ fn the_scene_snapshot_matches_the_reference_at_reset_and_follows_the_episode() {
     assert_eq!(s.reference_angles, refa);
     assert!((s.centroid_distance() - (s.tip_centroid - s.object_com()).norm()).abs() < 1e-15);
 }
+
+/// The sphere grasp's closed keyframe is a grasp of the λ = 0.75 sphere on the default hand:
+/// placed where the environment places it (the fingertips' centroid), a 6 cm sphere has every
+/// fingertip ball on its surface within 2 mm and no phalanx capsule more than 1 mm inside it,
+/// and it clears the palm. So tracking the reference and grasping the object agree there
+/// (`crates/vg-cli/examples/sphere_grasp_pose.rs` solved the keyframe).
+#[test]
+fn the_sphere_keyframe_cages_a_six_centimetre_sphere() {
+    use nalgebra::Point3;
+    let spec = HandSpec::default();
+    let kin = vg_hand::Kinematics::new(&spec).unwrap();
+    let q = GraspKind::Sphere.closed_pose().map(f64::to_radians);
+    let pose = kin.forward(&q);
+    let centre = Point3::from(
+        pose.fingertips
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
+            / 5.0,
+    );
+    let radius = 0.75 * 0.5 * vg_env::ObjectConfig::default().base_size;
+    for (f, tip) in pose.fingertips.iter().enumerate() {
+        let gap = (tip - centre).norm() - radius - spec.tip_radius;
+        assert!(gap.abs() < 0.002, "tip {f}: {:.2} mm off the surface", gap * 1e3);
+    }
+    for (l, link) in pose.links.iter().enumerate() {
+        let finger = spec.finger(vg_hand::FINGERS[l / 3]);
+        let (len, r) = (kin.lengths()[l / 3][l % 3], finger.radii[l % 3]);
+        // the capsule's axis, short of the tip ball on the distal phalanx
+        let end = if l % 3 == 2 { 0.5 * len } else { len };
+        let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
+        let ab = b - a;
+        let t = ((centre - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+        let depth = radius + r - (centre - (a + ab * t)).norm();
+        assert!(depth < 0.001, "link {l}: {:.2} mm inside the sphere", depth * 1e3);
+    }
+    assert!(centre.z - radius > spec.palm.half_extents[2], "clear of the palm");
+}

@@ -35,6 +35,14 @@ impl GraspKind {
     }
 
     /// The closed pose, degrees (per finger: prox X, prox Z, mid X, dist X).
+    ///
+    /// The sphere's is a grasp of the λ = 0.75 sphere (6 cm) on the default hand: with the
+    /// sphere centred on the fingertips' centroid, where the environment places the object, every
+    /// fingertip ball lies on its surface within 2 mm and no phalanx is inside it, so tracking
+    /// the reference and touching the object agree there. It was solved by CMA-ES from an
+    /// earlier hand-keyed pose (`cargo run --release -p vg-cli --example sphere_grasp_pose`), and
+    /// a test in vg-env checks it; the hand-keyed pose closed the four fingertips into a line
+    /// 1.7-4.1 cm from their centroid, which no sphere there could touch all at once.
     pub fn closed_pose(self) -> [f64; NUM_JOINTS] {
         match self {
             GraspKind::Cylinder => [
@@ -44,12 +52,14 @@ impl GraspKind {
                 60.0, 4.0, 66.0, 30.0, // ring
                 62.0, 8.0, 62.0, 28.0, // pinky
             ],
+            // solved so that the default hand's five fingertips cage a 6 cm sphere (see
+            // `closed_pose`'s doc)
             GraspKind::Sphere => [
-                30.0, 25.0, 25.0, 15.0, //
-                38.0, -10.0, 42.0, 22.0, //
-                40.0, 0.0, 45.0, 24.0, //
-                40.0, 8.0, 44.0, 22.0, //
-                38.0, 15.0, 40.0, 20.0, //
+                36.9, 14.3, 31.8, 18.4, //
+                41.2, -7.2, 44.1, 22.9, //
+                30.8, -12.4, 38.0, 21.4, //
+                30.6, 18.0, 36.5, 19.2, //
+                40.5, 11.0, 41.7, 20.7, //
             ],
             GraspKind::Pinch => [
                 35.0, 40.0, 25.0, 25.0, //

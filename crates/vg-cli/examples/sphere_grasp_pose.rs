@@ -1,0 +1,129 @@
+//! Solves a closed hand pose that cages a sphere with the five fingertips: how the sphere
+//! grasp's closed keyframe (`vg_filter::synth::GraspKind::Sphere`) was made.
+//!
+//! `cargo run --release -p vg-cli --example sphere_grasp_pose [RADIUS [W-CENTROID [W-KEEP]]]`
+//!
+//! CMA-ES (`vg_cmaes`) over the 20 joint angles (inside the Table-1 limits less 2°) and the
+//! sphere's centre, on the default hand's kinematic model, minimising in millimetres:
+//! the squared gap of each fingertip ball to the sphere's surface (radius `RADIUS`, default
+//! 0.03 m, the λ = 0.75 sphere); `W-CENTROID` (default 1) times the squared distance of the
+//! fingertips' centroid from the centre, so that η (Eq. 19) can be small where the environment
+//! places the object (at that centroid); 100 times the squared depth of any phalanx capsule or
+//! the palm inside the sphere; and `W-KEEP` (default 0.1) times the squared change of each angle
+//! from the previous keyframe, in degrees, so that the pose stays a natural one. It prints the
+//! angles and the residuals.
+
+#![allow(clippy::print_stdout)] // an example prints its result
+
+use nalgebra::{Point3, Vector3};
+use vg_cmaes::{Bound, CmaesConfig, minimize};
+use vg_hand::{FINGERS, HandSpec, Kinematics};
+
+/// The sphere keyframe before it was solved for, degrees: the starting point and the
+/// regularisation's anchor.
+const PREVIOUS: [f64; 20] = [
+    30.0, 25.0, 25.0, 15.0, //
+    38.0, -10.0, 42.0, 22.0, //
+    40.0, 0.0, 45.0, 24.0, //
+    40.0, 8.0, 44.0, 22.0, //
+    38.0, 15.0, 40.0, 20.0, //
+];
+
+fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+    (p - (a + ab * t)).norm()
+}
+
+struct Residuals {
+    tip_gaps_mm: [f64; 5],
+    centroid_mm: f64,
+    deepest_link_mm: f64,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let arg = |i: usize, default: f64| -> Result<f64, Box<dyn std::error::Error>> {
+        Ok(match std::env::args().nth(i) {
+            Some(s) => s.parse().map_err(|e| format!("argument {i} ({s:?}): {e}"))?,
+            None => default,
+        })
+    };
+    let (radius, w_centroid, w_keep) = (arg(1, 0.03)?, arg(2, 1.0)?, arg(3, 0.1)?);
+    let spec = HandSpec::default();
+    let kin = Kinematics::new(&spec)?;
+    let lengths = *kin.lengths();
+    let residuals = |x: &[f64]| -> (f64, Residuals) {
+        let q: [f64; 20] = std::array::from_fn(|j| x[j]);
+        let c = Point3::new(x[20], x[21], x[22]);
+        let pose = kin.forward(&q);
+        let mut cost = 0.0;
+        let tip_gaps_mm = pose
+            .fingertips
+            .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3);
+        cost += tip_gaps_mm.iter().map(|g| g * g).sum::<f64>();
+        let centroid = pose
+            .fingertips
+            .iter()
+            .fold(Vector3::zeros(), |s, p| s + p.coords)
+            / 5.0;
+        let centroid_mm = (centroid - c.coords).norm() * 1e3;
+        cost += w_centroid * centroid_mm * centroid_mm;
+        let mut deepest_link_mm = f64::NEG_INFINITY;
+        for (l, link) in pose.links.iter().enumerate() {
+            let (f, k) = (l / 3, l % 3);
+            let r = spec.finger(FINGERS[f]).radii[k];
+            // the distal capsule short of the tip ball
+            let end = if k == 2 { 0.6 * lengths[f][k] } else { lengths[f][k] };
+            let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
+            let depth = (radius + r - segment_distance(&c, &a, &b)) * 1e3;
+            deepest_link_mm = deepest_link_mm.max(depth);
+            cost += 100.0 * depth.max(0.0).powi(2);
+        }
+        let palm = (spec.palm.half_extents[2] + radius + 0.002 - c.z) * 1e3;
+        cost += 100.0 * palm.max(0.0).powi(2);
+        for (qj, pj) in q.iter().zip(PREVIOUS) {
+            cost += w_keep * (qj.to_degrees() - pj).powi(2);
+        }
+        let r = Residuals {
+            tip_gaps_mm,
+            centroid_mm,
+            deepest_link_mm,
+        };
+        (cost, r)
+    };
+    let limits = spec.joint_limits_rad();
+    let margin = 2f64.to_radians();
+    let mut lower: Vec<f64> = limits.iter().map(|l| l[0] + margin).collect();
+    let mut upper: Vec<f64> = limits.iter().map(|l| l[1] - margin).collect();
+    lower.extend([-0.05, -0.03, 0.0]);
+    upper.extend([0.05, 0.12, 0.12]);
+    let mut x0: Vec<f64> = PREVIOUS.iter().map(|d| d.to_radians()).collect();
+    x0.extend([0.0, 0.05, 0.045]);
+    let cfg = CmaesConfig {
+        sigma: 0.1,
+        seed: 1,
+        lower: Some(Bound::PerCoordinate(lower)),
+        upper: Some(Bound::PerCoordinate(upper)),
+        max_evals: Some(200_000),
+        ..CmaesConfig::default()
+    };
+    let best = minimize(|x| residuals(x).0, &x0, &cfg)?;
+    let (cost, r) = residuals(&best.x);
+    let angles: Vec<String> = best.x[..20]
+        .iter()
+        .map(|v| format!("{:.1}", v.to_degrees()))
+        .collect();
+    println!("angles (deg): {}", angles.join(", "));
+    println!(
+        "centre (m, palm frame): {:.4} {:.4} {:.4}",
+        best.x[20], best.x[21], best.x[22]
+    );
+    let gaps: Vec<String> = r.tip_gaps_mm.iter().map(|g| format!("{g:.2}")).collect();
+    println!(
+        "cost {cost:.2}; tip gaps (mm) {}; centroid off the centre {:.2} mm; deepest phalanx {:.2} mm",
+        gaps.join(", "),
+        r.centroid_mm,
+        r.deepest_link_mm
+    );
+    Ok(())
+}
