@@ -44,7 +44,9 @@ struct Residuals {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arg = |i: usize, default: f64| -> Result<f64, Box<dyn std::error::Error>> {
         Ok(match std::env::args().nth(i) {
-            Some(s) => s.parse().map_err(|e| format!("argument {i} ({s:?}): {e}"))?,
+            Some(s) => s
+                .parse()
+                .map_err(|e| format!("argument {i} ({s:?}): {e}"))?,
             None => default,
         })
     };
@@ -73,7 +75,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (f, k) = (l / 3, l % 3);
             let r = spec.finger(FINGERS[f]).radii[k];
             // the distal capsule short of the tip ball
-            let end = if k == 2 { 0.6 * lengths[f][k] } else { lengths[f][k] };
+            let end = if k == 2 {
+                0.6 * lengths[f][k]
+            } else {
+                lengths[f][k]
+            };
             let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
             let depth = (radius + r - segment_distance(&c, &a, &b)) * 1e3;
             deepest_link_mm = deepest_link_mm.max(depth);

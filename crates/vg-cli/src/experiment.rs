@@ -95,6 +95,8 @@ struct Report {
     reference: String,
     policy: String,
     steps_per_run: Option<u64>,
+    /// The evaluation episodes' object placement noise, m.
+    jitter: f64,
     train_seconds: Vec<(String, f64)>,
     ablation: Vec<Row>,
     shape: Vec<Row>,
@@ -170,18 +172,21 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     };
     let ours_label = ours.path.display().to_string();
 
-    let eval_with = |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str| {
+    let eval_jittered = |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter| {
         let case = EvalCase {
             env: &lp.config.env,
             hand,
             reference: &reference,
             kind,
             lambda,
-            jitter: args.jitter,
+            jitter,
             episodes: args.episodes,
             seed: 1000,
         };
         evaluate(&case, &lp.driver(), label, false).map(|(s, _)| s)
+    };
+    let eval_with = |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str| {
+        eval_jittered(lp, label, kind, lambda, hand, args.jitter)
     };
     let baseline = |kind, lambda, hand: &str| {
         let mut env = ours.config.env.clone();
@@ -229,6 +234,19 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         let s = eval_with(&lp, &lp.path.display().to_string(), sphere, 0.75, "normal")?;
         let target = (mode == "ours").then_some((0.86, 0.015));
         ablation.push(row(mode, paper, target, s, None));
+        if mode == "ours" && args.jitter > 0.0 {
+            // the paper's setting: the object exactly where the reference grasp closes (every
+            // episode the same)
+            let s = eval_jittered(
+                &lp,
+                &lp.path.display().to_string(),
+                sphere,
+                0.75,
+                "normal",
+                0.0,
+            )?;
+            ablation.push(row("ours, no placement noise", paper, target, s, None));
+        }
     }
     if !runs.is_empty() {
         plot_curves(
@@ -294,6 +312,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         reference: relative(&ref_path),
         policy: ours_label,
         steps_per_run: args.steps,
+        jitter: args.jitter,
         train_seconds,
         ablation,
         shape,
@@ -409,7 +428,11 @@ fn markdown(r: &Report, seconds: f64) -> String {
             " ({s} env steps a training run)"
         ))
     );
-    o.push_str("Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to 5 mm off its nominal position at random. *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n");
+    let _ = write!(
+        o,
+        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random (the policy does not observe the offset; the *no placement noise* row shows the paper's setting). *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
+        1e3 * r.jitter
+    );
     if !r.ablation.is_empty() {
         o.push_str("## Ablation (Table 2, Fig. 9): sphere, λ = 0.75\n\n");
         table(&mut o, &r.ablation, true);

@@ -295,7 +295,11 @@ fn the_sphere_keyframe_cages_a_six_centimetre_sphere() {
     let radius = 0.75 * 0.5 * vg_env::ObjectConfig::default().base_size;
     for (f, tip) in pose.fingertips.iter().enumerate() {
         let gap = (tip - centre).norm() - radius - spec.tip_radius;
-        assert!(gap.abs() < 0.002, "tip {f}: {:.2} mm off the surface", gap * 1e3);
+        assert!(
+            gap.abs() < 0.002,
+            "tip {f}: {:.2} mm off the surface",
+            gap * 1e3
+        );
     }
     for (l, link) in pose.links.iter().enumerate() {
         let finger = spec.finger(vg_hand::FINGERS[l / 3]);
@@ -306,7 +310,14 @@ fn the_sphere_keyframe_cages_a_six_centimetre_sphere() {
         let ab = b - a;
         let t = ((centre - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
         let depth = radius + r - (centre - (a + ab * t)).norm();
-        assert!(depth < 0.001, "link {l}: {:.2} mm inside the sphere", depth * 1e3);
+        assert!(
+            depth < 0.001,
+            "link {l}: {:.2} mm inside the sphere",
+            depth * 1e3
+        );
     }
-    assert!(centre.z - radius > spec.palm.half_extents[2], "clear of the palm");
+    assert!(
+        centre.z - radius > spec.palm.half_extents[2],
+        "clear of the palm"
+    );
 }
