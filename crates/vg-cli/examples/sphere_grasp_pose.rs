@@ -15,7 +15,7 @@
 
 #![allow(clippy::print_stdout)] // an example prints its result
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use vg_cmaes::{Bound, CmaesConfig, minimize};
 use vg_hand::{FINGERS, HandSpec, Kinematics};
 
@@ -63,12 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .fingertips
             .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3);
         cost += tip_gaps_mm.iter().map(|g| g * g).sum::<f64>();
-        let centroid = pose
-            .fingertips
-            .iter()
-            .fold(Vector3::zeros(), |s, p| s + p.coords)
-            / 5.0;
-        let centroid_mm = (centroid - c.coords).norm() * 1e3;
+        let centroid_mm = (pose.fingertip_centroid() - c).norm() * 1e3;
         cost += w_centroid * centroid_mm * centroid_mm;
         let mut deepest_link_mm = f64::NEG_INFINITY;
         for (l, link) in pose.links.iter().enumerate() {

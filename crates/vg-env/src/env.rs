@@ -326,17 +326,13 @@ impl Reference {
         let grasp = (0..k)
             .max_by(|&a, &b| flexion(&angles[a]).total_cmp(&flexion(&angles[b])))
             .unwrap_or(k - 1);
-        let c = poses[grasp]
-            .fingertips
-            .iter()
-            .fold(Vector3::zeros(), |s, p| s + p.coords)
-            / 5.0;
+        let grasp_centroid = poses[grasp].fingertip_centroid();
         Ok(Reference {
             angles,
             rotations,
             angvel,
             tips,
-            grasp_centroid: Point3::from(c),
+            grasp_centroid,
         })
     }
 
@@ -689,7 +685,7 @@ impl GraspEnv {
             }
         }
         let tip_contact = tip_dist.map(|d| d < self.cfg.contact_tolerance);
-        let centroid = tips.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 5.0;
+        let centroid = vg_hand::kinematics::centroid(&tips);
         let limits = self.spec.joint_limits_rad();
         let limit_violation = (0..NUM_JOINTS)
             .map(|j| {
@@ -707,7 +703,7 @@ impl GraspEnv {
             tips,
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
             tip_contact,
-            centroid_dist: (Point3::from(centroid) - com).norm(),
+            centroid_dist: (centroid - com).norm(),
             object_distance: com.coords.norm(),
             penetration,
             limit_violation,
@@ -768,28 +764,6 @@ impl GraspEnv {
         })
     }
 
-    /// Benchmark hook: sets the joint-velocity targets (rad/s) and runs `n` physics steps, with
-    /// none of the observation, reward or metric work of [`GraspEnv::step`]. The episode's
-    /// bookkeeping is left as it was.
-    pub fn physics_steps(&mut self, targets: &[f64; ACT_DIM], n: usize) -> Result<(), EnvError> {
-        let Some(s) = self.scene.as_mut() else {
-            return Err(EnvError::NeedsReset);
-        };
-        s.hand.set_joint_velocity_targets(&mut s.world, targets);
-        for _ in 0..n {
-            s.world.step();
-        }
-        Ok(())
-    }
-
-    /// Number of fingertips touching the object now.
-    pub fn tips_in_contact(&self) -> usize {
-        if self.scene.is_none() {
-            return 0;
-        }
-        self.measure().tip_contact.iter().filter(|&&c| c).count()
-    }
-
     /// A snapshot of the scene now, world frame (for rendering, recording and export). `None`
     /// before the first reset.
     pub fn scene_state(&self) -> Option<crate::scene::SceneState> {
@@ -807,7 +781,7 @@ impl GraspEnv {
             .links
             .map(|l| palm * l);
         let tips = s.hand.fingertips(world).map(|p| palm * p);
-        let centroid = tips.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 5.0;
+        let centroid = vg_hand::kinematics::centroid(&tips);
         let object_pose = isometry(world.colliders[s.object_collider].position());
         let lengths = s.hand.kinematics().lengths();
         let shapes = std::array::from_fn(|i| {
@@ -829,7 +803,7 @@ impl GraspEnv {
             links,
             reference_links,
             tips,
-            tip_centroid: Point3::from(centroid),
+            tip_centroid: centroid,
             object_pose,
             // measured by the last reset or step: no second contact pass per snapshot
             tip_contact: self.info.tip_contact,

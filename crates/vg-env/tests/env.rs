@@ -286,12 +286,7 @@ fn the_sphere_keyframe_cages_a_six_centimetre_sphere() {
     let kin = vg_hand::Kinematics::new(&spec).unwrap();
     let q = GraspKind::Sphere.closed_pose().map(f64::to_radians);
     let pose = kin.forward(&q);
-    let centre = Point3::from(
-        pose.fingertips
-            .iter()
-            .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
-            / 5.0,
-    );
+    let centre = pose.fingertip_centroid();
     let radius = 0.75 * 0.5 * vg_env::ObjectConfig::default().base_size;
     for (f, tip) in pose.fingertips.iter().enumerate() {
         let gap = (tip - centre).norm() - radius - spec.tip_radius;

@@ -30,6 +30,18 @@ pub struct HandPose {
     pub fingertips: [Point3<f64>; 5],
 }
 
+impl HandPose {
+    /// The centroid of the five fingertips (Eq. 17), m.
+    pub fn fingertip_centroid(&self) -> Point3<f64> {
+        centroid(&self.fingertips)
+    }
+}
+
+/// The centroid of five points, such as the fingertips (Eq. 17).
+pub fn centroid(points: &[Point3<f64>; 5]) -> Point3<f64> {
+    Point3::from(points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / 5.0)
+}
+
 /// The velocity of a link frame, in the palm frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinkVelocity {
