@@ -14,7 +14,7 @@ use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 use vg_env::{ACT_DIM, EnvConfig, EnvPool, ObjectKind};
 use vg_filter::synth::{GraspKind, keyframed};
-use vg_hand::anchor::{self, AnchorScene, SUBSTEPS};
+use vg_hand::anchor::{self, AnchorScene};
 use vg_hand::{HandSpec, NUM_JOINTS, SimConfig};
 
 /// What the hand does during the measurement (the anchor's scenarios).
@@ -65,9 +65,43 @@ pub struct PhysicsArgs {
     /// Python with mujoco and numpy, for `--mujoco`.
     #[arg(long, default_value = "python3")]
     pub python: String,
+    /// Physics time step, s (default: the hand's, 1/60). The anchor's control period stays
+    /// 1/30 s, so the steps per control step follow from it (2 at 1/60, 4 at 1/120).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Solver iterations per physics step (default: the hand's, 2).
+    #[arg(long)]
+    pub solver_iterations: Option<usize>,
+    /// PGS sweeps per solver iteration (default: the hand's, 2).
+    #[arg(long)]
+    pub pgs_iterations: Option<usize>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+impl PhysicsArgs {
+    /// The hand's physics settings with the options applied.
+    fn sim_config(&self) -> Result<SimConfig> {
+        let mut config = SimConfig::default();
+        if let Some(dt) = self.dt {
+            anyhow::ensure!(
+                dt > 0.0 && dt <= anchor::CONTROL_PERIOD,
+                "--dt must be in (0, {}] s, got {dt}",
+                anchor::CONTROL_PERIOD
+            );
+            config.dt = dt;
+        }
+        if let Some(n) = self.solver_iterations {
+            anyhow::ensure!(n > 0, "--solver-iterations must be at least 1");
+            config.solver_iterations = n;
+        }
+        if let Some(n) = self.pgs_iterations {
+            anyhow::ensure!(n > 0, "--pgs-iterations must be at least 1");
+            config.pgs_iterations = n;
+        }
+        Ok(config)
+    }
 }
 
 /// MuJoCo's figures from the same run.
@@ -77,7 +111,12 @@ pub struct MujocoReport {
     physics_steps_per_second: f64,
     /// Median physics steps/s of the Python loop over one MjData.
     single_steps_per_second: f64,
-    /// Our simulated seconds per wall second over MuJoCo's (rollout), same dt.
+    /// MuJoCo's time step, s (the anchor's `hand.xml`).
+    dt: f64,
+    /// MuJoCo's simulated seconds per wall second (rollout).
+    sim_seconds_per_second: f64,
+    /// Our simulated seconds per wall second over MuJoCo's (rollout): the physics steps/s
+    /// ratio when both run at the same dt.
     ratio: f64,
 }
 
@@ -94,6 +133,9 @@ pub struct PhysicsReport {
     mean_tips_in_contact: f64,
     /// Deepest fingertip penetration into the sphere over the measurement, mm.
     max_penetration_mm: f64,
+    /// `closed` only: the most the held sphere moved over one measurement, mm (a grasp that
+    /// holds stays within a few mm).
+    sphere_drift_mm: Option<f64>,
     mujoco: Option<MujocoReport>,
 }
 
@@ -113,16 +155,23 @@ struct PhysicsRun {
     steps_per_second: f64,
     tips: f64,
     max_penetration: f64,
+    /// `closed` only: how far the sphere moved over the measurement, m.
+    sphere_drift: Option<f64>,
 }
 
 /// Physics steps/s of the anchor scene on this thread for `seconds`.
-fn physics_rate(scenario: Scenario, seconds: f64, rng: &mut Rng) -> Result<PhysicsRun> {
-    let config = SimConfig::default();
+fn physics_rate(
+    scenario: Scenario,
+    config: &SimConfig,
+    seconds: f64,
+    rng: &mut Rng,
+) -> Result<PhysicsRun> {
     let start_scene = || match scenario {
         Scenario::Closed => AnchorScene::closed(config.clone()),
         Scenario::Open | Scenario::Random => AnchorScene::new(config.clone()),
     };
     let mut scene = start_scene()?;
+    let start_center = scene.sphere_center();
     let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
     let mut spent = 0.0;
     while spent < seconds {
@@ -136,7 +185,7 @@ fn physics_rate(scenario: Scenario, seconds: f64, rng: &mut Rng) -> Result<Physi
         let start = Instant::now();
         scene.control_step(&t);
         spent += start.elapsed().as_secs_f64();
-        steps += SUBSTEPS as u64;
+        steps += scene.substeps() as u64;
         control += 1;
         tips += scene.tips_in_contact();
         pen = pen.max(scene.max_tip_penetration());
@@ -149,11 +198,13 @@ fn physics_rate(scenario: Scenario, seconds: f64, rng: &mut Rng) -> Result<Physi
         steps_per_second: steps as f64 / spent,
         tips: tips as f64 / control.max(1) as f64,
         max_penetration: pen,
+        sphere_drift: (scenario == Scenario::Closed)
+            .then(|| (scene.sphere_center() - start_center).norm()),
     })
 }
 
-/// MuJoCo's `(rollout, single)` physics steps/s from `bench_physics.py`, one repeat.
-fn mujoco_rate(dir: &Path, python: &str, scenario: &str, seconds: f64) -> Result<(f64, f64)> {
+/// MuJoCo's `(rollout, single)` physics steps/s and its dt from `bench_physics.py`, one repeat.
+fn mujoco_rate(dir: &Path, python: &str, scenario: &str, seconds: f64) -> Result<(f64, f64, f64)> {
     let script = dir.join("bench_physics.py");
     anyhow::ensure!(
         script.is_file() && dir.join("hand.xml").is_file(),
@@ -185,7 +236,10 @@ fn mujoco_rate(dir: &Path, python: &str, scenario: &str, seconds: f64) -> Result
             .as_f64()
             .with_context(|| format!("{}: no {k} median in {r}", json.display()))
     };
-    Ok((get("rollout")?, get("single")?))
+    let dt = v["info"]["timestep"]
+        .as_f64()
+        .with_context(|| format!("{}: no info.timestep", json.display()))?;
+    Ok((get("rollout")?, get("single")?, dt))
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -199,7 +253,8 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     anyhow::ensure!(args.agents > 0, "--agents must be at least 1");
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
     let mut rng = Rng::seed_from_u64(0);
-    let dt = SimConfig::default().dt;
+    let config = args.sim_config()?;
+    let dt = config.dt;
 
     // the anchor scene, physics only, one core; alternating with MuJoCo when asked
     let mujoco_scenario = match (&args.mujoco, args.scenario.mujoco_name()) {
@@ -208,14 +263,17 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         (None, _) => None,
     };
     let (mut ours, mut tips, mut pen) = (Vec::new(), 0.0, 0.0f64);
-    let (mut mj_rollout, mut mj_single) = (Vec::new(), Vec::new());
+    let mut drift: Option<f64> = None;
+    let (mut mj_rollout, mut mj_single, mut mj_dt) = (Vec::new(), Vec::new(), 0.0);
     for _ in 0..args.repeats {
-        let r = physics_rate(args.scenario, args.seconds, &mut rng)?;
+        let r = physics_rate(args.scenario, &config, args.seconds, &mut rng)?;
         ours.push(r.steps_per_second);
         tips += r.tips / args.repeats as f64;
         pen = pen.max(r.max_penetration);
+        drift = r.sphere_drift.map(|d| drift.map_or(d, |m| m.max(d)));
         if let Some((dir, name)) = mujoco_scenario {
-            let (rollout, single) = mujoco_rate(dir, &args.python, name, args.seconds)?;
+            let (rollout, single, dt) = mujoco_rate(dir, &args.python, name, args.seconds)?;
+            mj_dt = dt;
             mj_rollout.push(rollout);
             mj_single.push(single);
         }
@@ -226,13 +284,18 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         MujocoReport {
             physics_steps_per_second: rollout,
             single_steps_per_second: median(&mut mj_single),
-            ratio: physics / rollout,
+            dt: mj_dt,
+            sim_seconds_per_second: rollout * mj_dt,
+            ratio: physics * dt / (rollout * mj_dt),
         }
     });
 
     // the pool, full control steps (observation, reward, metrics), 1 and 2 threads
     let mut cfg = EnvConfig::default();
     cfg.object.kinds = vec![ObjectKind::Sphere];
+    cfg.substeps = ((1.0 / (cfg.control_hz * dt)).round() as usize).max(1);
+    cfg.solver_iterations = config.solver_iterations;
+    cfg.pgs_iterations = config.pgs_iterations;
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
     let spec = HandSpec::default();
     let pool_scenario = match args.scenario {
@@ -270,6 +333,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         pool_steps_per_second: pool_rates,
         mean_tips_in_contact: tips,
         max_penetration_mm: 1e3 * pen,
+        sphere_drift_mm: drift.map(|d| 1e3 * d),
         mujoco,
     };
     #[allow(clippy::print_stdout)]
@@ -277,18 +341,25 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "scenario            {:?} (the MuJoCo anchor's scene; dt {:.5} s, {SUBSTEPS} steps per control step)",
-            args.scenario, dt
+            "scenario            {:?} (the MuJoCo anchor's scene; dt {:.5} s, {} steps per control step; {} x {} solver)",
+            args.scenario, dt, cfg.substeps, config.solver_iterations, config.pgs_iterations
         );
         println!(
             "physics steps/s     {:.0} (one core, median of {}; {:.1} tips in contact, max penetration {:.2} mm)",
             physics, args.repeats, report.mean_tips_in_contact, report.max_penetration_mm
         );
         println!("sim seconds/s       {:.1}", report.sim_seconds_per_second);
+        if let Some(d) = report.sphere_drift_mm {
+            println!("sphere drift        {d:.2} mm (most over one measurement)");
+        }
         if let Some(m) = &report.mujoco {
             println!(
-                "MuJoCo, same run    {:.0} steps/s (rollout, C loop), {:.0} (Python loop); ours / MuJoCo = {:.2}x",
-                m.physics_steps_per_second, m.single_steps_per_second, m.ratio
+                "MuJoCo, same run    {:.0} steps/s at dt {:.5} s (rollout, C loop; {:.0} Python loop), {:.1} sim seconds/s; ours / MuJoCo = {:.2}x in sim seconds/s",
+                m.physics_steps_per_second,
+                m.dt,
+                m.single_steps_per_second,
+                m.sim_seconds_per_second,
+                m.ratio
             );
         }
         for (t, r) in &report.pool_steps_per_second {
@@ -331,8 +402,19 @@ pub struct TrainBenchArgs {
     pub json: bool,
 }
 
-/// Our end-to-end training throughput, env steps/s, over `steps` steps of a fresh run.
-fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<(f64, u64)> {
+/// Our end-to-end training run: throughput and where its time went.
+struct TrainRun {
+    /// Env steps/s, learning included.
+    sps: f64,
+    steps: u64,
+    /// Wall seconds collecting rollouts (environment and policy forward passes).
+    rollout_seconds: f64,
+    /// Wall seconds in the PPO updates.
+    update_seconds: f64,
+}
+
+/// Our end-to-end training throughput over `steps` steps of a fresh run.
+fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRun> {
     let reference =
         crate::learn::load_reference(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))?;
     let spec = crate::learn::hand_spec(&cfg.hand)?;
@@ -341,14 +423,22 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<(f64, u
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
     let mut env = crate::learn::PoolEnv::new(pool, cfg.env.max_joint_velocity);
     let mut ppo = vg_ppo::Ppo::new(ppo_cfg, vg_ppo::EnvDims::of(&env), cfg.seed)?;
+    let (mut rollout_seconds, mut update_seconds) = (0.0, 0.0);
     let start = Instant::now();
     while !ppo.is_finished() {
-        ppo.iterate(&mut env)?;
+        let t = Instant::now();
+        ppo.collect(&mut env)?;
+        rollout_seconds += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        ppo.update()?;
+        update_seconds += t.elapsed().as_secs_f64();
     }
-    Ok((
-        ppo.global_step() as f64 / start.elapsed().as_secs_f64(),
-        ppo.global_step(),
-    ))
+    Ok(TrainRun {
+        sps: ppo.global_step() as f64 / start.elapsed().as_secs_f64(),
+        steps: ppo.global_step(),
+        rollout_seconds,
+        update_seconds,
+    })
 }
 
 /// Runs `vgrasp bench train`.
@@ -362,7 +452,8 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         anyhow::ensure!(a > 0, "--agents must be at least 1");
         cfg.agents = a;
     }
-    let (ours, steps) = our_training_sps(&cfg, args.steps)?;
+    let run = our_training_sps(&cfg, args.steps)?;
+    let (ours, steps) = (run.sps, run.steps);
     let mut sb3 = None;
     if let Some(dir) = &args.sb3 {
         // the anchor folder may be read-only: run a copy
@@ -393,6 +484,8 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         "ours_env_steps_per_second": ours,
         "ours_steps": steps,
         "agents": cfg.agents,
+        "rollout_seconds": run.rollout_seconds,
+        "update_seconds": run.update_seconds,
         "sb3_env_steps_per_second": sb3,
         "ratio": sb3.map(|s| ours / s),
     });
@@ -403,6 +496,14 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         println!(
             "ours: {steps} env steps, {ours:.0} env steps/s end-to-end ({} envs, learning included)",
             cfg.agents
+        );
+        let total = run.rollout_seconds + run.update_seconds;
+        println!(
+            "      time: {:.1} s collecting rollouts ({:.0}%), {:.1} s in PPO updates ({:.0}%)",
+            run.rollout_seconds,
+            100.0 * run.rollout_seconds / total,
+            run.update_seconds,
+            100.0 * run.update_seconds / total
         );
         if let Some(s) = sb3 {
             println!(

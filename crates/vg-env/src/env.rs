@@ -7,7 +7,8 @@
 //! fingertips at the reference's most flexed frame, pushed out along the palmar normal if it
 //! would overlap the palm. A floating object was tried first: the closing fingers pushed it out
 //! of the hand before they could hold it. The hold test ([`GraspEnv::hold_test`]) removes the
-//! support: the object becomes dynamic under gravity while the hand holds its final pose.
+//! support: the object becomes dynamic under gravity while the hand holds its final pose (by
+//! default its controller keeps the episode's last action: see [`HoldGrip`]).
 //!
 //! # Observation (199 values, `f32`, all in the palm frame; Eq. 4-6)
 //! | range | what |
@@ -70,13 +71,28 @@ pub enum ActionMode {
     Residual,
 }
 
+/// How the hand holds the object in the hold test ([`GraspEnv::hold_test`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HoldGrip {
+    /// The controller keeps running with the episode's last action: in `residual` mode the
+    /// velocity motors keep pressing toward the reference's final pose plus the policy's last
+    /// correction (the grip the episode ended with), in `velocity` mode they keep the last
+    /// velocity targets. A hand that keeps squeezing, as a person holding something does.
+    #[default]
+    KeepControl,
+    /// Stiff position targets at the measured final angles: a passive hold with no squeeze
+    /// beyond what the fingers' deflection under the object's weight brings.
+    LockPose,
+}
+
 /// Environment settings (`[env]` plus its sections in a run config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// Control rate, Hz. Default 30.
     pub control_hz: f64,
-    /// Physics steps per control step. Default 4 (dt = 1/120 s at 30 Hz).
+    /// Physics steps per control step. Default 2 (dt = 1/60 s at 30 Hz; see [`SimConfig::dt`]).
     pub substeps: usize,
     /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (2).
     pub solver_iterations: usize,
@@ -99,6 +115,8 @@ pub struct EnvConfig {
     /// and at 1 x 4, and stepping 4 x 4 costs nothing that matters after an episode.
     /// `[solver-iterations, pgs-iterations]` measures the hold at the training settings.
     pub hold_solver: [usize; 2],
+    /// How the hand holds during the hold test. Default `keep-control`.
+    pub hold_grip: HoldGrip,
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
@@ -124,7 +142,7 @@ impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
             control_hz: 30.0,
-            substeps: 4,
+            substeps: 2,
             solver_iterations: SimConfig::default().solver_iterations,
             pgs_iterations: SimConfig::default().pgs_iterations,
             prediction_distance: SimConfig::default().prediction_distance,
@@ -132,6 +150,7 @@ impl Default for EnvConfig {
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
             hold_solver: [4, 4],
+            hold_grip: HoldGrip::KeepControl,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
@@ -366,6 +385,8 @@ pub struct GraspEnv {
     /// This episode's object placement offset (palm frame, m).
     offset: Vector3<f64>,
     t: usize,
+    /// The last step's action, for the hold test's `keep-control` grip.
+    last_action: [f64; ACT_DIM],
     obs: [f32; OBS_DIM],
     info: StepInfo,
     // episode accumulators
@@ -401,6 +422,7 @@ impl GraspEnv {
             rng: rand_pcg::Pcg64Mcg::seed_from_u64(0),
             scene: None,
             t: 0,
+            last_action: [0.0; ACT_DIM],
             obs: [0.0; OBS_DIM],
             info: StepInfo::default(),
             ret: 0.0,
@@ -461,6 +483,7 @@ impl GraspEnv {
         };
         self.scene = Some(self.build_scene());
         self.t = 0;
+        self.last_action = [0.0; ACT_DIM];
         self.ret = 0.0;
         self.sim_angles.clear();
         self.eta = EtaTracker::default();
@@ -535,6 +558,26 @@ impl GraspEnv {
         }
     }
 
+    /// The joint-velocity targets (rad/s) that `action` means at step `t` (see [`ActionMode`]);
+    /// past the reference's end its last frame is held, with no feedforward velocity.
+    fn velocity_targets(&self, action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+        let max = self.cfg.max_joint_velocity;
+        match self.cfg.action_mode {
+            ActionMode::Velocity => std::array::from_fn(|j| action[j].clamp(-max, max)),
+            ActionMode::Residual => {
+                let s = self.scene.as_ref().expect("a scene after reset");
+                let q = s.hand.joint_angles(&s.world);
+                let (r, last) = (&self.reference.angles, self.reference.steps());
+                let (now, next) = (r[self.t.min(last)], r[(self.t + 1).min(last)]);
+                let (hz, kp) = (self.cfg.control_hz, self.cfg.residual_gain);
+                std::array::from_fn(|j| {
+                    let ff = (next[j] - now[j]) * hz + kp * (next[j] - q[j]);
+                    (ff + action[j].clamp(-max, max)).clamp(-2.0 * max, 2.0 * max)
+                })
+            }
+        }
+    }
+
     /// Advances one control step with joint-velocity targets `action` (rad/s).
     pub fn step(&mut self, action: &[f64; ACT_DIM]) -> Result<Step<'_>, EnvError> {
         if self.done || self.scene.is_none() {
@@ -543,21 +586,8 @@ impl GraspEnv {
         if let Some(j) = action.iter().position(|a| a.is_nan()) {
             return Err(EnvError::NanAction { joint: j });
         }
-        let max = self.cfg.max_joint_velocity;
-        let targets: [f64; ACT_DIM] = match self.cfg.action_mode {
-            ActionMode::Velocity => std::array::from_fn(|j| action[j].clamp(-max, max)),
-            ActionMode::Residual => {
-                let s = self.scene.as_ref().expect("checked above");
-                let q = s.hand.joint_angles(&s.world);
-                let r = &self.reference.angles;
-                let (now, next) = (r[self.t], r[(self.t + 1).min(self.reference.steps())]);
-                let (hz, kp) = (self.cfg.control_hz, self.cfg.residual_gain);
-                std::array::from_fn(|j| {
-                    let ff = (next[j] - now[j]) * hz + kp * (next[j] - q[j]);
-                    (ff + action[j].clamp(-max, max)).clamp(-2.0 * max, 2.0 * max)
-                })
-            }
-        };
+        self.last_action = *action;
+        let targets = self.velocity_targets(action);
         {
             let scene = self.scene.as_mut().expect("checked above");
             scene
@@ -728,17 +758,22 @@ impl GraspEnv {
         o[198] = m.centroid_dist as f32;
     }
 
-    /// The hold test of a finished episode: the motors hold the final pose, the support is
-    /// removed (the object turns dynamic, with the object's `damping`) and the world runs
-    /// `seconds` under gravity with the `hold-solver` iterations; reports how far the object
-    /// moved.
+    /// The hold test of a finished episode: the motors hold the final pose (as `hold-grip`
+    /// says: by default the controller keeps its last action), the support is removed (the
+    /// object turns dynamic, with the object's `damping`) and the world runs `seconds` under
+    /// gravity with the `hold-solver` iterations; reports how far the object moved.
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
         let steps = (seconds / self.cfg.dt()).round() as usize;
-        let Some(s) = self.scene.as_mut() else {
+        if self.scene.is_none() {
             return Err(EnvError::NeedsReset);
-        };
-        let angles = s.hand.joint_angles(&s.world);
-        s.hand.set_joint_position_targets(&mut s.world, &angles);
+        }
+        let grip = self.cfg.hold_grip;
+        let last_action = self.last_action;
+        let s = self.scene.as_mut().expect("checked above");
+        if grip == HoldGrip::LockPose {
+            let angles = s.hand.joint_angles(&s.world);
+            s.hand.set_joint_position_targets(&mut s.world, &angles);
+        }
         let start = s.world.bodies[s.object].translation();
         {
             let damping = self.cfg.object.damping as f32;
@@ -751,9 +786,15 @@ impl GraspEnv {
         let p = &mut s.world.integration_parameters;
         p.num_solver_iterations = self.cfg.hold_solver[0];
         p.num_internal_pgs_iterations = self.cfg.hold_solver[1];
-        for _ in 0..steps {
-            s.world.step();
+        for k in 0..steps {
+            if grip == HoldGrip::KeepControl && k % self.cfg.substeps == 0 {
+                let targets = self.velocity_targets(&last_action);
+                let s = self.scene.as_mut().expect("checked above");
+                s.hand.set_joint_velocity_targets(&mut s.world, &targets);
+            }
+            self.scene.as_mut().expect("checked above").world.step();
         }
+        let s = self.scene.as_ref().expect("checked above");
         let end = s.world.bodies[s.object].translation();
         let d = f64::from((end - start).length());
         let displacement = if d.is_finite() { d } else { f64::INFINITY };

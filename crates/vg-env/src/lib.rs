@@ -35,7 +35,8 @@ pub mod scene;
 
 pub use check::check_env;
 pub use env::{
-    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, Step, StepInfo,
+    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HoldGrip, HoldResult, OBS_DIM, Step,
+    StepInfo,
 };
 pub use objects::{ObjectConfig, ObjectKind};
 pub use pool::{AutoresetMode, EnvPool};

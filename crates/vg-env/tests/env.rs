@@ -1,7 +1,10 @@
 //! Behaviour of the grasp environment and the pool (issue 3).
 
 use rand::{RngExt, SeedableRng};
-use vg_env::{ACT_DIM, EnvConfig, EnvPool, GraspEnv, OBS_DIM, ObjectKind, check_env};
+use vg_env::{
+    ACT_DIM, ActionMode, EnvConfig, EnvPool, GraspEnv, HoldGrip, HoldResult, OBS_DIM, ObjectKind,
+    check_env,
+};
 use vg_filter::Motion;
 use vg_filter::synth::{GraspKind, keyframed};
 use vg_hand::HandSpec;
@@ -96,6 +99,40 @@ fn tracking_the_reference_closes_on_the_object_without_penetrating() {
     assert!(hold.displacement.is_finite());
 }
 
+/// The reference played by the `residual` feedforward alone (zero actions) on a sphere, then
+/// the hold test with `grip`.
+fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
+    let mut cfg = EnvConfig::default();
+    cfg.action_mode = ActionMode::Residual;
+    cfg.hold_grip = grip;
+    cfg.object.kinds = vec![ObjectKind::Sphere];
+    cfg.object.lambda_range = [lambda, lambda];
+    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(1));
+    loop {
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        if s.truncated || s.terminated {
+            break;
+        }
+    }
+    env.hold_test(1.0).unwrap()
+}
+
+#[test]
+fn the_hold_test_keeps_the_grip_the_episode_ended_with() {
+    // the reference closes inside the sphere it was solved for (λ 0.75): the feedforward keeps
+    // pressing toward it, so the sphere stays; locking the measured pose takes the squeeze away
+    let keep = feedforward_hold(0.75, HoldGrip::KeepControl);
+    let lock = feedforward_hold(0.75, HoldGrip::LockPose);
+    assert!(keep.success, "kept grip let go: {} m", keep.displacement);
+    assert!(
+        keep.displacement < lock.displacement,
+        "keep-control {} m, lock-pose {} m",
+        keep.displacement,
+        lock.displacement
+    );
+}
+
 #[test]
 fn tracking_the_reference_is_similar_to_it() {
     // a small sphere leaves the reference motion free
@@ -134,14 +171,15 @@ fn pool_results_do_not_depend_on_threads() {
 
 #[test]
 fn random_actions_never_give_nan() {
-    // 25,000 control steps = 100,000 physics steps at 4 substeps
+    // 100,000 physics steps
     let cfg = EnvConfig::default();
+    let control_steps = 100_000 / cfg.substeps;
     let mut pool = EnvPool::new(8, 2, &cfg, &HandSpec::default(), &reference()).unwrap();
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(99);
     pool.reset(Some(1));
     let mut actions = vec![0.0f32; 8 * ACT_DIM];
     let mut blowups = 0;
-    for _ in 0..25_000 / 8 {
+    for _ in 0..control_steps / 8 {
         for a in actions.iter_mut() {
             *a = rng.random_range(-4.0..4.0);
         }
@@ -315,4 +353,42 @@ fn the_sphere_keyframe_cages_a_six_centimetre_sphere() {
         centre.z - radius > spec.palm.half_extents[2],
         "clear of the palm"
     );
+}
+
+/// The sphere grasp closes through its pre-grasp pose
+/// ([`GraspKind::pre_grasp_pose`]), so the five fingertips reach the sphere its closed
+/// keyframe cages together, with their centroid on its centre: on the kinematic hand, at the
+/// first frame where all five tip balls are within the contact tolerance of a sphere placed
+/// where the environment places it, η (Eq. 19) is under 1% at λ 0.75 and 0.9 (closing straight
+/// from the open hand it was 8% and 19%).
+#[test]
+fn the_sphere_reference_closes_all_five_tips_onto_the_centre() {
+    let spec = HandSpec::default();
+    let kin = vg_hand::Kinematics::new(&spec).unwrap();
+    let motion = keyframed(GraspKind::Sphere, 30.0, 3.0);
+    let poses: Vec<_> = motion
+        .frames
+        .iter()
+        .map(|f| kin.forward(&f.map(f64::to_radians)))
+        .collect();
+    let centre = kin
+        .forward(&GraspKind::Sphere.closed_pose().map(f64::to_radians))
+        .fingertip_centroid();
+    let tolerance = EnvConfig::default().contact_tolerance;
+    for lambda in [0.75, 0.9] {
+        let size = lambda * vg_env::ObjectConfig::default().base_size;
+        let touches = |t: &nalgebra::Point3<f64>| {
+            (t - centre).norm() - 0.5 * size - spec.tip_radius < tolerance
+        };
+        let first = poses
+            .iter()
+            .position(|p| p.fingertips.iter().all(touches))
+            .unwrap_or_else(|| panic!("λ {lambda}: the five tips never reach the sphere"));
+        let eta = (poses[first].fingertip_centroid() - centre).norm() / size;
+        assert!(
+            eta < 0.01,
+            "λ {lambda}: η {:.2}% at the first all-tips frame {first}",
+            100.0 * eta
+        );
+    }
 }

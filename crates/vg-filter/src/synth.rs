@@ -72,6 +72,36 @@ impl GraspKind {
     }
 }
 
+impl GraspKind {
+    /// The pose the closing passes through before its last approach, degrees, where the kind
+    /// has one (the sphere's; the others close straight from the open hand).
+    ///
+    /// The sphere's has each fingertip ball 1 cm out from the surface of the sphere the closed
+    /// pose cages, with the fingertips' centroid on its centre, and the angles between it and
+    /// the closed pose keep that centroid within 0.8 mm of the centre: the five tips close
+    /// onto a sphere placed there together, with their centroid at its centre (η, Eq. 19, is
+    /// taken at the first contact of all five). Straight from the open hand, the tips swept
+    /// along the surface in the last millimetres and their centroid was 5 mm off the centre at
+    /// that contact. Solved by CMA-ES
+    /// (`cargo run --release -p vg-cli --example sphere_grasp_pose -- pre-grasp 0.01`).
+    pub fn pre_grasp_pose(self) -> Option<[f64; NUM_JOINTS]> {
+        match self {
+            GraspKind::Sphere => Some([
+                42.6, 8.3, 30.9, 16.7, //
+                53.9, -14.0, 43.9, 21.3, //
+                30.0, -18.0, 30.4, 16.9, //
+                26.2, 18.0, 26.6, 13.9, //
+                40.5, 18.0, 31.9, 15.2, //
+            ]),
+            GraspKind::Cylinder | GraspKind::Pinch => None,
+        }
+    }
+}
+
+/// Share of the closing spent reaching the pre-grasp pose ([`GraspKind::pre_grasp_pose`]); the
+/// rest is the last approach.
+const PRE_GRASP_AT: f64 = 0.6;
+
 /// The open hand every grasp starts from, degrees: fingers slightly flexed and spread.
 pub const OPEN_POSE: [f64; NUM_JOINTS] = [
     0.0, -10.0, 5.0, 5.0, //
@@ -87,15 +117,24 @@ fn smoothstep(x: f64) -> f64 {
 }
 
 /// The keyframed motion of `kind`: open for the first 15% of `seconds`, closing until 65%, then
-/// holding. Degrees, at `fps`.
+/// holding. Degrees, at `fps`. The closing eases in and out (smoothstep) along straight lines
+/// in angle space, through the pre-grasp pose where the kind has one.
 pub fn keyframed(kind: GraspKind, fps: f64, seconds: f64) -> Motion {
     let n = ((fps * seconds).round() as usize).max(2);
     let closed = kind.closed_pose();
+    let pre = kind.pre_grasp_pose();
+    let lerp = |a: &[f64; NUM_JOINTS], b: &[f64; NUM_JOINTS], s: f64| -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|j| a[j] + s * (b[j] - a[j]))
+    };
     let frames = (0..n)
         .map(|t| {
             let phase = t as f64 / (n - 1) as f64;
             let s = smoothstep((phase - 0.15) / 0.5);
-            std::array::from_fn(|j| OPEN_POSE[j] + s * (closed[j] - OPEN_POSE[j]))
+            match &pre {
+                Some(pre) if s < PRE_GRASP_AT => lerp(&OPEN_POSE, pre, s / PRE_GRASP_AT),
+                Some(pre) => lerp(pre, &closed, (s - PRE_GRASP_AT) / (1.0 - PRE_GRASP_AT)),
+                None => lerp(&OPEN_POSE, &closed, s),
+            }
         })
         .collect();
     Motion { fps, frames }

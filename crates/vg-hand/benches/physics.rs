@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the hand's physics on the MuJoCo anchor scene ([`vg_hand::anchor`]).
 //!
-//! `cargo bench -p vg-hand --bench physics`. One iteration is one control period (4 physics
-//! steps at 1/120 s). These are for tracking our own changes; the ratio against MuJoCo comes from
+//! `cargo bench -p vg-hand --bench physics`. One iteration is one control period (1/30 s: 2
+//! physics steps at the default 1/60 s). These are for tracking our own changes; the ratio against MuJoCo comes from
 //! `vgrasp bench physics --mujoco DIR`, which measures both in the same run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -12,7 +12,7 @@ use vg_hand::anchor::{AnchorScene, EPISODE_CONTROL_STEPS, keep_closing};
 fn closed(c: &mut Criterion) {
     let mut scene = AnchorScene::closed(SimConfig::default()).expect("anchor scene");
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
-    c.bench_function("anchor closed: control period (4 steps)", |b| {
+    c.bench_function("anchor closed: control period", |b| {
         b.iter(|| {
             let noise = std::array::from_fn(|_| rng.random_range(-0.5..0.5));
             scene.control_step(&keep_closing(&noise));
@@ -25,7 +25,7 @@ fn random(c: &mut Criterion) {
     let mut scene = AnchorScene::new(SimConfig::default()).expect("anchor scene");
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
     let mut n = 0usize;
-    c.bench_function("anchor random: control period (4 steps)", |b| {
+    c.bench_function("anchor random: control period", |b| {
         b.iter(|| {
             if n > 0 && n.is_multiple_of(EPISODE_CONTROL_STEPS) {
                 scene = AnchorScene::new(SimConfig::default()).expect("anchor scene");

@@ -12,7 +12,8 @@
 //! - velocity actuators `kv` 0.05 N·m·s/rad, ±1 N·m, ±4 rad/s → force-based velocity motors with
 //!   the same gain, force and velocity limits;
 //! - a free sphere of radius 3.5 cm and 0.1 kg on a ground plane, friction 1 everywhere;
-//! - dt 1/120 s, control held over 4 steps (30 Hz).
+//! - dt 1/120 s, control held over 4 steps (30 Hz). Ours runs the same 30 Hz control at the
+//!   hand's dt ([`SimConfig::dt`], 1/60 s by default: 2 steps, see [`AnchorScene::substeps`]).
 //!
 //! The MuJoCo palm frame has the fingers along its `+Z` and the palm side at `-Y`; ours has them
 //! along `+Y` and `+Z` (see [`crate::spec`]), so a MuJoCo palm-frame point `(x, y, z)` is
@@ -28,8 +29,8 @@ use crate::{FingerSpec, HandError, HandSpec, NUM_JOINTS};
 pub const SPHERE_RADIUS: f64 = 0.035;
 /// Sphere mass, kg.
 pub const SPHERE_MASS: f64 = 0.1;
-/// Physics steps per control period (the anchor's 4 at 1/120 s: 30 Hz control).
-pub const SUBSTEPS: usize = 4;
+/// The anchor's control period, s (30 Hz: 4 physics steps of 1/120 s).
+pub const CONTROL_PERIOD: f64 = 1.0 / 30.0;
 /// Seconds the `closed` start is held with [`closing_targets`] before a measurement.
 pub const SETTLE_SECONDS: f64 = 0.5;
 
@@ -180,10 +181,15 @@ impl AnchorScene {
         Ok(scene)
     }
 
-    /// Holds `targets` (rad/s) for one control period of [`SUBSTEPS`] physics steps.
+    /// Physics steps per [`CONTROL_PERIOD`] at the configured dt (4 at the anchor's 1/120 s).
+    pub fn substeps(&self) -> usize {
+        ((CONTROL_PERIOD / self.sim.dt()).round() as usize).max(1)
+    }
+
+    /// Holds `targets` (rad/s) for one control period of [`Self::substeps`] physics steps.
     pub fn control_step(&mut self, targets: &[f64; NUM_JOINTS]) {
         self.sim.set_joint_velocity_targets(targets);
-        for _ in 0..SUBSTEPS {
+        for _ in 0..self.substeps() {
             self.sim.step();
         }
     }

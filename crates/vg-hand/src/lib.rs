@@ -22,8 +22,8 @@
 //!     target[4 * f + 2] = 0.6;
 //! }
 //! sim.set_joint_position_targets(&target);
-//! for _ in 0..120 {
-//!     sim.step(); // one second at dt = 1/120 s
+//! for _ in 0..(1.0 / sim.dt()).round() as usize {
+//!     sim.step(); // one second
 //! }
 //! let angles = sim.joint_angles();
 //! assert!((angles[4] - 0.8).abs() < 0.01);

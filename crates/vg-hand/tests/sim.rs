@@ -3,9 +3,19 @@
 use nalgebra::Point3;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
-use vg_hand::{HandBuilder, HandSim, HandSpec, JOINT_NAMES, LINK_NAMES, NUM_JOINTS, NUM_LINKS};
+use vg_hand::{
+    HandBuilder, HandSim, HandSpec, JOINT_NAMES, LINK_NAMES, NUM_JOINTS, NUM_LINKS, SimConfig,
+};
 
-const DT: f64 = 1.0 / 120.0;
+/// The default physics step, s: every test runs at it, so they check the dt the hand runs at.
+fn dt() -> f64 {
+    SimConfig::default().dt
+}
+
+/// Physics steps in `seconds` at the default dt.
+fn steps(seconds: f64) -> usize {
+    (seconds / dt()).round() as usize
+}
 
 fn sim() -> HandSim {
     HandBuilder::new(HandSpec::default()).build().unwrap()
@@ -48,7 +58,7 @@ fn joint_limits_hold_under_full_motor_effort() {
     let vmax = sim.hand().spec().motor.max_velocity;
     for sign in [1.0, -1.0, 1.0] {
         sim.set_joint_velocity_targets(&[sign * vmax; NUM_JOINTS]);
-        for step in 0..120 {
+        for step in 0..steps(1.0) {
             sim.step();
             assert_within_limits(&sim, 1.0, &format!("sign {sign}, step {step}"));
         }
@@ -81,7 +91,7 @@ fn joint_limits_hold_with_the_palm_facing_down() {
             let mut v = [0.0; NUM_JOINTS];
             v[j] = sign * vmax;
             sim.set_joint_velocity_targets(&v);
-            for step in 0..60 {
+            for step in 0..steps(0.5) {
                 sim.step();
                 assert_within_limits(
                     &sim,
@@ -98,14 +108,15 @@ fn random_velocity_targets_never_give_nan() {
     let mut sim = sim();
     let vmax = sim.hand().spec().motor.max_velocity;
     let mut rng = Pcg64::seed_from_u64(7);
+    let control = steps(1.0 / 30.0);
     for step in 0..10_000 {
-        if step % 4 == 0 {
+        if step % control == 0 {
             let v: [f64; NUM_JOINTS] = std::array::from_fn(|_| rng.random_range(-vmax..vmax));
             sim.set_joint_velocity_targets(&v);
         }
         sim.step();
         assert!(sim.is_finite(), "non-finite state at step {step}");
-        if step % 16 == 0 {
+        if step % (4 * control) == 0 {
             assert_within_limits(&sim, 1.0, &format!("step {step}"));
         }
     }
@@ -117,8 +128,8 @@ fn same_seed_gives_bit_identical_trajectories() {
         let mut sim = sim();
         let mut rng = Pcg64::seed_from_u64(11);
         let mut out = Vec::new();
-        for step in 0..600 {
-            if step % 4 == 0 {
+        for step in 0..steps(5.0) {
+            if step % steps(1.0 / 30.0) == 0 {
                 let v: [f64; NUM_JOINTS] = std::array::from_fn(|_| rng.random_range(-4.0..4.0));
                 sim.set_joint_velocity_targets(&v);
             }
@@ -148,11 +159,11 @@ fn motors_track_commanded_velocity() {
         sim.set_joint_velocity_targets(&[v; NUM_JOINTS]);
         let mut sum = [0.0; NUM_JOINTS];
         let mut n = 0.0;
-        for step in 0..24 {
+        for step in 0..steps(0.2) {
             sim.step();
             // mid-range: after the 50 ms start and before any joint nears its other end
             // (0.2 s at 2.5 rad/s is 0.5 rad, under 80% of the smallest range, 40 degrees)
-            if step >= 6 {
+            if step >= steps(0.05) {
                 let q = sim.joint_angles();
                 let w = sim.joint_velocities();
                 for j in 0..NUM_JOINTS {
@@ -212,7 +223,7 @@ fn position_targets_hold_poses_like_the_kinematic_hand() {
     }
     for target in sets {
         sim.set_joint_position_targets(&target);
-        for _ in 0..120 {
+        for _ in 0..steps(1.0) {
             sim.step();
         }
         let q = sim.joint_angles();
@@ -270,14 +281,17 @@ fn link_velocities_match_kinematic_finite_differences() {
     sim.set_joint_angles(&random_angles(&mut rng, &limits, 0.3));
     let v: [f64; NUM_JOINTS] = std::array::from_fn(|_| rng.random_range(-1.5..1.5));
     sim.set_joint_velocity_targets(&v);
-    for _ in 0..6 {
+    for _ in 0..steps(0.05) {
         sim.step();
     }
     let before = sim.joint_angles();
     sim.step();
     let after = sim.joint_angles();
     let got = sim.link_velocities();
-    let want = sim.hand().kinematics().link_velocities(&before, &after, DT);
+    let want = sim
+        .hand()
+        .kinematics()
+        .link_velocities(&before, &after, dt());
     for i in 0..NUM_LINKS {
         let el = (got[i].linear - want[i].linear).norm();
         let ea = (got[i].angular - want[i].angular).norm();
@@ -321,7 +335,7 @@ fn palm_pose_moves_the_whole_hand() {
     let target: [f64; NUM_JOINTS] =
         std::array::from_fn(|j| 0.5f64.clamp(limits[j][0], limits[j][1]));
     sim.set_joint_position_targets(&target);
-    for _ in 0..120 {
+    for _ in 0..steps(1.0) {
         sim.step();
     }
     let (pos, _) = max_link_error(&sim, &target);
@@ -356,12 +370,12 @@ fn closed_hand_holds_a_sphere_against_gravity() {
     // close every flexion joint at 2 rad/s for 2 s
     let close: [f64; NUM_JOINTS] = std::array::from_fn(|j| if j % 4 == 1 { 0.0 } else { 2.0 });
     sim.set_joint_velocity_targets(&close);
-    for _ in 0..240 {
+    for _ in 0..steps(2.0) {
         sim.step();
     }
     let held = sim.world().bodies[ball].translation();
     sim.world_mut().remove_collider(floor);
-    for _ in 0..120 {
+    for _ in 0..steps(1.0) {
         sim.step();
         assert!(sim.is_finite());
     }

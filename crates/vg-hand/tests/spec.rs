@@ -74,7 +74,7 @@ fn irregular_hand_holds_a_pose_like_its_kinematic_model() {
     let mut sim = HandBuilder::new(spec).build().unwrap();
     let target: [f64; NUM_JOINTS] = std::array::from_fn(|j| if j % 4 == 1 { 0.1 } else { 0.6 });
     sim.set_joint_position_targets(&target);
-    for _ in 0..120 {
+    for _ in 0..(1.0 / sim.dt()).round() as usize {
         sim.step();
     }
     let want = kin.forward(&target);
