@@ -105,18 +105,28 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
     let closed_deg = GraspKind::Sphere.closed_pose();
     let closed = kin.forward(&closed_deg.map(f64::to_radians));
     let c = closed.fingertip_centroid();
-    let radius =
-        closed.fingertips.iter().map(|t| (t - c).norm()).sum::<f64>() / 5.0 - spec.tip_radius;
+    let radius = closed
+        .fingertips
+        .iter()
+        .map(|t| (t - c).norm())
+        .sum::<f64>()
+        / 5.0
+        - spec.tip_radius;
     let closed_rad = closed_deg.map(f64::to_radians);
     let residuals = |x: &[f64]| -> (f64, [f64; 5], f64, f64) {
         let q: [f64; 20] = std::array::from_fn(|j| x[j]);
         let pose = kin.forward(&q);
-        let gaps = pose.fingertips.map(|t| (t - c).norm() - radius - spec.tip_radius);
+        let gaps = pose
+            .fingertips
+            .map(|t| (t - c).norm() - radius - spec.tip_radius);
         let misses: [f64; 5] = std::array::from_fn(|i| (gaps[i] - offset) * 1e3);
         let depths = link_depths_mm(&spec, &lengths, &pose, &c, radius);
         let deepest = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut cost = misses.iter().map(|m| m * m).sum::<f64>();
-        cost += depths.iter().map(|d| 100.0 * d.max(0.0).powi(2)).sum::<f64>();
+        cost += depths
+            .iter()
+            .map(|d| 100.0 * d.max(0.0).powi(2))
+            .sum::<f64>();
         // the fingertips' centroid along the approach (angles interpolated to the closed pose)
         let mut worst_centroid = 0.0f64;
         for k in 0..5 {

@@ -102,9 +102,11 @@ fn tracking_the_reference_closes_on_the_object_without_penetrating() {
 /// The reference played by the `residual` feedforward alone (zero actions) on a sphere, then
 /// the hold test with `grip`.
 fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
-    let mut cfg = EnvConfig::default();
-    cfg.action_mode = ActionMode::Residual;
-    cfg.hold_grip = grip;
+    let mut cfg = EnvConfig {
+        action_mode: ActionMode::Residual,
+        hold_grip: grip,
+        ..EnvConfig::default()
+    };
     cfg.object.kinds = vec![ObjectKind::Sphere];
     cfg.object.lambda_range = [lambda, lambda];
     let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();

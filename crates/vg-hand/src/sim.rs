@@ -79,9 +79,10 @@ pub mod groups {
 pub struct SimConfig {
     /// Physics time step, s. Default `1/60` (30 Hz control in 2 steps). The accuracy tests of
     /// this crate and of vg-env run at the default. On the closed anchor grasp
-    /// ([`crate::anchor`], 2 x 2 solver, 3 s) 1/60 kept all five tips on the sphere with at most
-    /// 0.8 mm penetration and let it drift 1.3 mm (1/120: 0.7 mm, 4.1 mm) at twice the simulated
-    /// seconds per wall second; 1 x 4 solver iterations at 1/60 lost the sphere (52 mm).
+    /// ([`crate::anchor`], 2 x 2 solver, 3 s runs) 1/60 kept all five tips on the sphere with at
+    /// most 0.84 mm penetration and let it drift 1.3-4.1 mm (1/120: 0.74 mm, 4.1-4.3 mm) at twice
+    /// the simulated seconds per wall second; 1 x 4 solver iterations at 1/60 lost the sphere
+    /// (52 mm).
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
     /// matrices with their Coriolis terms, the largest share of a step). Default `2`. One
