@@ -15,15 +15,15 @@
 //! from the previous keyframe, in degrees, so that the pose stays a natural one. It prints the
 //! angles and the residuals.
 //!
-//! **Pre-grasp pose.** The hand the closing passes through before the last approach: each
-//! fingertip `OFFSET` (default 0.015 m) out from its closed position along the normal of the
+//! **Pre-grasp pose.** The hand the closing passes through before the last approach, for the
 //! sphere the closed pose cages (centred on the closed fingertips' centroid, where the
-//! environment places the object), so that the fingers close onto the sphere along its normals
-//! and the five tips meet its surface together near their grasp positions, with their centroid
-//! near the centre (η, Eq. 19, is taken at that first all-tips contact). CMA-ES over the 20
-//! angles (the same limits), minimising the squared tip misses in millimetres, 100 times the
-//! squared depth of any phalanx in the sphere, and 0.01 times the squared change of each angle
-//! from the closed pose, in degrees.
+//! environment places the object), so that the five tips meet its surface together with their
+//! centroid near its centre (η, Eq. 19, is taken at that first all-tips contact). CMA-ES over
+//! the 20 angles (the same limits), minimising in millimetres: the squared miss of each
+//! fingertip ball's gap to the sphere from `OFFSET` (default 0.01 m, the committed pose); the
+//! squared distance of the fingertips' centroid from the centre at five points of the straight
+//! angle-space approach to the closed pose; 100 times the squared depth of any phalanx in the
+//! sphere; and 0.01 times the squared change of each angle from the closed pose, in degrees.
 
 #![allow(clippy::print_stdout)] // an example prints its result
 
@@ -103,7 +103,8 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
     let kin = Kinematics::new(&spec)?;
     let lengths = *kin.lengths();
     let closed_deg = GraspKind::Sphere.closed_pose();
-    let closed = kin.forward(&closed_deg.map(f64::to_radians));
+    let closed_rad = closed_deg.map(f64::to_radians);
+    let closed = kin.forward(&closed_rad);
     let c = closed.fingertip_centroid();
     let radius = closed
         .fingertips
@@ -112,7 +113,6 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
         .sum::<f64>()
         / 5.0
         - spec.tip_radius;
-    let closed_rad = closed_deg.map(f64::to_radians);
     let residuals = |x: &[f64]| -> (f64, [f64; 5], f64, f64) {
         let q: [f64; 20] = std::array::from_fn(|j| x[j]);
         let pose = kin.forward(&q);
@@ -141,8 +141,11 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
         }
         (cost, misses, deepest, worst_centroid)
     };
-    let x0: Vec<f64> = closed_deg.iter().map(|d| d.to_radians()).collect();
-    let best = minimize(|x| residuals(x).0, &x0, &cmaes_config(&spec, (&[], &[])))?;
+    let best = minimize(
+        |x| residuals(x).0,
+        &closed_rad,
+        &cmaes_config(&spec, (&[], &[])),
+    )?;
     let (cost, misses, deepest, worst_centroid) = residuals(&best.x);
     print_angles(&best.x);
     let misses: Vec<String> = misses.iter().map(|m| format!("{m:.2}")).collect();
@@ -166,7 +169,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::args().nth(1).as_deref() == Some("pre-grasp") {
         let offset = match std::env::args().nth(2) {
             Some(s) => s.parse().map_err(|e| format!("OFFSET ({s:?}): {e}"))?,
-            None => 0.015,
+            None => 0.01,
         };
         return pre_grasp(offset);
     }

@@ -85,9 +85,10 @@ impl PhysicsArgs {
     fn sim_config(&self) -> Result<SimConfig> {
         let mut config = SimConfig::default();
         if let Some(dt) = self.dt {
+            let n = anchor::substeps_at(dt) as f64;
             anyhow::ensure!(
-                dt > 0.0 && dt <= anchor::CONTROL_PERIOD,
-                "--dt must be in (0, {}] s, got {dt}",
+                dt > 0.0 && (n * dt - anchor::CONTROL_PERIOD).abs() < 1e-9,
+                "--dt must divide the {} s control period into whole steps (1/60, 1/120, ...), got {dt}",
                 anchor::CONTROL_PERIOD
             );
             config.dt = dt;
@@ -293,7 +294,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     // the pool, full control steps (observation, reward, metrics), 1 and 2 threads
     let mut cfg = EnvConfig::default();
     cfg.object.kinds = vec![ObjectKind::Sphere];
-    cfg.substeps = ((1.0 / (cfg.control_hz * dt)).round() as usize).max(1);
+    cfg.substeps = anchor::substeps_at(dt);
     cfg.solver_iterations = config.solver_iterations;
     cfg.pgs_iterations = config.pgs_iterations;
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);

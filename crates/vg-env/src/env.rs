@@ -764,12 +764,10 @@ impl GraspEnv {
     /// gravity with the `hold-solver` iterations; reports how far the object moved.
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
         let steps = (seconds / self.cfg.dt()).round() as usize;
-        if self.scene.is_none() {
-            return Err(EnvError::NeedsReset);
-        }
         let grip = self.cfg.hold_grip;
-        let last_action = self.last_action;
-        let s = self.scene.as_mut().expect("checked above");
+        let Some(s) = self.scene.as_mut() else {
+            return Err(EnvError::NeedsReset);
+        };
         if grip == HoldGrip::LockPose {
             let angles = s.hand.joint_angles(&s.world);
             s.hand.set_joint_position_targets(&mut s.world, &angles);
@@ -787,12 +785,14 @@ impl GraspEnv {
         p.num_solver_iterations = self.cfg.hold_solver[0];
         p.num_internal_pgs_iterations = self.cfg.hold_solver[1];
         for k in 0..steps {
-            if grip == HoldGrip::KeepControl && k % self.cfg.substeps == 0 {
-                let targets = self.velocity_targets(&last_action);
-                let s = self.scene.as_mut().expect("checked above");
+            // once a control period, as during the episode
+            let targets = (grip == HoldGrip::KeepControl && k % self.cfg.substeps == 0)
+                .then(|| self.velocity_targets(&self.last_action));
+            let s = self.scene.as_mut().expect("checked above");
+            if let Some(targets) = targets {
                 s.hand.set_joint_velocity_targets(&mut s.world, &targets);
             }
-            self.scene.as_mut().expect("checked above").world.step();
+            s.world.step();
         }
         let s = self.scene.as_ref().expect("checked above");
         let end = s.world.bodies[s.object].translation();

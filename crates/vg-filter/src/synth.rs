@@ -70,9 +70,7 @@ impl GraspKind {
             ],
         }
     }
-}
 
-impl GraspKind {
     /// The pose the closing passes through before its last approach, degrees, where the kind
     /// has one (the sphere's; the others close straight from the open hand).
     ///

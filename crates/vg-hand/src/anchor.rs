@@ -31,6 +31,12 @@ pub const SPHERE_RADIUS: f64 = 0.035;
 pub const SPHERE_MASS: f64 = 0.1;
 /// The anchor's control period, s (30 Hz: 4 physics steps of 1/120 s).
 pub const CONTROL_PERIOD: f64 = 1.0 / 30.0;
+/// Physics steps per [`CONTROL_PERIOD`] at time step `dt` (4 at the anchor's 1/120 s), at
+/// least 1.
+pub fn substeps_at(dt: f64) -> usize {
+    ((CONTROL_PERIOD / dt).round() as usize).max(1)
+}
+
 /// Seconds the `closed` start is held with [`closing_targets`] before a measurement.
 pub const SETTLE_SECONDS: f64 = 0.5;
 
@@ -183,7 +189,7 @@ impl AnchorScene {
 
     /// Physics steps per [`CONTROL_PERIOD`] at the configured dt (4 at the anchor's 1/120 s).
     pub fn substeps(&self) -> usize {
-        ((CONTROL_PERIOD / self.sim.dt()).round() as usize).max(1)
+        substeps_at(self.sim.dt())
     }
 
     /// Holds `targets` (rad/s) for one control period of [`Self::substeps`] physics steps.
