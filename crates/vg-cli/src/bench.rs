@@ -65,16 +65,19 @@ pub struct PhysicsArgs {
     /// Python with mujoco and numpy, for `--mujoco`.
     #[arg(long, default_value = "python3")]
     pub python: String,
-    /// Physics time step, s (default: the hand's, 1/60). The anchor's control period stays
-    /// 1/30 s, so the steps per control step follow from it (2 at 1/60, 4 at 1/120).
+    /// Physics time step, s (default: the hand's, 1/30). The anchor's control period stays
+    /// 1/30 s, so the steps per control step follow from it (1 at 1/30, 2 at 1/60).
     #[arg(long)]
     pub dt: Option<f64>,
-    /// Solver iterations per physics step (default: the hand's, 2).
+    /// Solver iterations per physics step (default: the hand's, 4).
     #[arg(long)]
     pub solver_iterations: Option<usize>,
     /// PGS sweeps per solver iteration (default: the hand's, 2).
     #[arg(long)]
     pub pgs_iterations: Option<usize>,
+    /// Contact prediction distance, m (default: the hand's, 0.006).
+    #[arg(long)]
+    pub prediction_distance: Option<f64>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -88,7 +91,7 @@ impl PhysicsArgs {
             let n = anchor::substeps_at(dt) as f64;
             anyhow::ensure!(
                 dt > 0.0 && (n * dt - anchor::CONTROL_PERIOD).abs() < 1e-9,
-                "--dt must divide the {} s control period into whole steps (1/60, 1/120, ...), got {dt}",
+                "--dt must divide the {} s control period into whole steps (1/30, 1/60, ...), got {dt}",
                 anchor::CONTROL_PERIOD
             );
             config.dt = dt;
@@ -100,6 +103,13 @@ impl PhysicsArgs {
         if let Some(n) = self.pgs_iterations {
             anyhow::ensure!(n > 0, "--pgs-iterations must be at least 1");
             config.pgs_iterations = n;
+        }
+        if let Some(d) = self.prediction_distance {
+            anyhow::ensure!(
+                d.is_finite() && d >= 0.0,
+                "--prediction-distance must be non-negative, got {d}"
+            );
+            config.prediction_distance = d;
         }
         Ok(config)
     }
@@ -126,6 +136,10 @@ pub struct MujocoReport {
 pub struct PhysicsReport {
     scenario: Scenario,
     dt: f64,
+    /// `[solver iterations, PGS sweeps]` per physics step.
+    solver: [usize; 2],
+    /// Contact prediction distance, m.
+    prediction_distance: f64,
     physics_steps_per_second: f64,
     sim_seconds_per_second: f64,
     pool_steps_per_second: std::collections::BTreeMap<String, f64>,
@@ -297,6 +311,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     cfg.substeps = anchor::substeps_at(dt);
     cfg.solver_iterations = config.solver_iterations;
     cfg.pgs_iterations = config.pgs_iterations;
+    cfg.prediction_distance = config.prediction_distance;
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
     let spec = HandSpec::default();
     let pool_scenario = match args.scenario {
@@ -328,6 +343,8 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     let report = PhysicsReport {
         scenario: args.scenario,
         dt,
+        solver: [config.solver_iterations, config.pgs_iterations],
+        prediction_distance: config.prediction_distance,
         physics_steps_per_second: physics,
         sim_seconds_per_second: physics * dt,
         pool_scaling: pool_rates["2"] / pool_rates["1"],

@@ -92,13 +92,14 @@ pub enum HoldGrip {
 pub struct EnvConfig {
     /// Control rate, Hz. Default 30.
     pub control_hz: f64,
-    /// Physics steps per control step. Default 2 (dt = 1/60 s at 30 Hz; see [`SimConfig::dt`]).
+    /// Physics steps per control step. Default 1 (dt = 1/30 s at 30 Hz, solved in 4 substeps;
+    /// see [`SimConfig::dt`]).
     pub substeps: usize,
-    /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (2).
+    /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (4).
     pub solver_iterations: usize,
     /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (2).
     pub pgs_iterations: usize,
-    /// Contact prediction distance, m. Default 0.002.
+    /// Contact prediction distance, m. Default: [`SimConfig`]'s (0.006).
     pub prediction_distance: f64,
     /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
     /// default is most of a fingertip's radius at hand scale).
@@ -110,9 +111,11 @@ pub struct EnvConfig {
     /// episode, the palm), Hz. Default: [`SimConfig`]'s (60).
     pub static_contact_frequency: f64,
     /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]).
-    /// Default `[4, 4]`: converged where the training settings are not. The bundled policy's
-    /// grasps (sphere, λ 0.75, 10 episodes) held in 10 of 10 at 4 x 4 and in 6 of 10 at 2 x 2
-    /// and at 1 x 4, and stepping 4 x 4 costs nothing that matters after an episode.
+    /// Default `[8, 4]`: substeps of 1/240 s at the default dt, converged where the training
+    /// settings are not. A policy trained at dt 1/60 (sphere, λ 0.75, 10 episodes) held in 10 of
+    /// 10 there at 4 x 4 and in 6 of 10 at 2 x 2; run at dt 1/30 it held in 5 of 10 at 4 x 4
+    /// and in 10 of 10 at 8 x 4 (λ 0.5 / 1.0: 7 / 8 of 10, 6 / 7 at 1/60 with 4 x 4). Stepping
+    /// 8 x 4 costs nothing that matters after an episode.
     /// `[solver-iterations, pgs-iterations]` measures the hold at the training settings.
     pub hold_solver: [usize; 2],
     /// How the hand holds during the hold test. Default `keep-control`.
@@ -142,14 +145,14 @@ impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
             control_hz: 30.0,
-            substeps: 2,
+            substeps: 1,
             solver_iterations: SimConfig::default().solver_iterations,
             pgs_iterations: SimConfig::default().pgs_iterations,
             prediction_distance: SimConfig::default().prediction_distance,
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
-            hold_solver: [4, 4],
+            hold_solver: [8, 4],
             hold_grip: HoldGrip::KeepControl,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,

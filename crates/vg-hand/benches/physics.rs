@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the hand's physics on the MuJoCo anchor scene ([`vg_hand::anchor`]).
 //!
-//! `cargo bench -p vg-hand --bench physics`. One iteration is one control period (1/30 s: 2
-//! physics steps at the default 1/60 s). These are for tracking our own changes; the ratio against MuJoCo comes from
+//! `cargo bench -p vg-hand --bench physics`. One iteration is one control period (1/30 s: one
+//! physics step at the default dt). These are for tracking our own changes; the ratio against MuJoCo comes from
 //! `vgrasp bench physics --mujoco DIR`, which measures both in the same run.
 
 use criterion::{Criterion, criterion_group, criterion_main};

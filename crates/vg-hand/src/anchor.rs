@@ -13,7 +13,7 @@
 //!   the same gain, force and velocity limits;
 //! - a free sphere of radius 3.5 cm and 0.1 kg on a ground plane, friction 1 everywhere;
 //! - dt 1/120 s, control held over 4 steps (30 Hz). Ours runs the same 30 Hz control at the
-//!   hand's dt ([`SimConfig::dt`], 1/60 s by default: 2 steps, see [`AnchorScene::substeps`]).
+//!   hand's dt ([`SimConfig::dt`], 1/30 s by default: one step, see [`AnchorScene::substeps`]).
 //!
 //! The MuJoCo palm frame has the fingers along its `+Z` and the palm side at `-Y`; ours has them
 //! along `+Y` and `+Z` (see [`crate::spec`]), so a MuJoCo palm-frame point `(x, y, z)` is

@@ -77,27 +77,33 @@ pub mod groups {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields)]
 pub struct SimConfig {
-    /// Physics time step, s. Default `1/60` (30 Hz control in 2 steps). The accuracy tests of
-    /// this crate and of vg-env run at the default. On the closed anchor grasp
-    /// ([`crate::anchor`], 2 x 2 solver, 3 s runs) 1/60 kept all five tips on the sphere with at
-    /// most 0.84 mm penetration and let it drift 1.3-4.1 mm (1/120: 0.74 mm, 4.1-4.3 mm) at twice
-    /// the simulated seconds per wall second; 1 x 4 solver iterations at 1/60 lost the sphere
-    /// (52 mm).
+    /// Physics time step, s. Default `1/30` (one step per 30 Hz control period, solved in
+    /// [`Self::solver_iterations`] = 4 substeps of 1/120 s). The accuracy tests of this crate and
+    /// of vg-env run at the default. Rapier rebuilds the contacts and the solver's buffers once
+    /// a step, so one step of 4 substeps costs less than two of 2 at the same substep length: on
+    /// the closed anchor grasp ([`crate::anchor`], 3 s runs, same call) 1/30 x 4 gave 1.25-1.3x
+    /// the simulated seconds per wall second of 1/60 x 2, with all five tips on the sphere, at
+    /// most 0.81 mm penetration and 2.1 mm drift (1/60 x 2: 0.81-0.86 mm, 4.2 mm). 1/30 x 3
+    /// let the tips sink 1.4 mm and 1/30 x 2 lost the sphere (54 mm); 1/60 x 1 with 4 PGS
+    /// sweeps lost it as well (52 mm): substeps of 1/120 s are what the grasp needs.
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
-    /// matrices with their Coriolis terms, the largest share of a step). Default `2`. One
-    /// iteration with 4 PGS sweeps steps 1.4-1.6x faster and keeps the closed anchor grasp
-    /// ([`crate::anchor`]) and the accuracy tests, but holds worse under gravity: a closed hand
-    /// let a 0.1 kg sphere slip 1.2 cm in 1 s (2.3 mm with 2 x 2), and the hold test of a policy
-    /// trained at 1 x 4 succeeded in 6 of 10 episodes (9 of 10 with 2 x 2, 10 of 10 with 4 x 4).
+    /// matrices with their Coriolis terms, the largest share of a step). Default `4`, substeps
+    /// of 1/120 s at the default dt. At dt 1/60, one iteration with 4 PGS sweeps (substeps of
+    /// 1/60 s) kept the accuracy tests but held worse under gravity: a closed hand let a 0.1 kg
+    /// sphere slip 1.2 cm in 1 s (2.3 mm with 2 iterations), and the hold test of a policy
+    /// trained that way succeeded in 6 of 10 episodes (9 of 10 with 2 x 2).
     pub solver_iterations: usize,
     /// Projected Gauss-Seidel sweeps inside each solver iteration (rapier's
     /// `num_internal_pgs_iterations`); unlike `solver-iterations`, an extra sweep does not
     /// recompute the multibody mass matrices, so it costs little. Default `2`: with 2 x 1 the
     /// closed hand dropped a sphere in 6 of 9 trials, with 2 x 2 in none.
     pub pgs_iterations: usize,
-    /// Distance at which rapier starts predictive contacts, m. Default `0.002` (rapier's 2 cm
-    /// default is too large at hand scale).
+    /// Distance at which rapier starts predictive contacts, m. Default `0.006`: a contact must
+    /// exist before a step that closes the gap, and a fingertip moving at 0.2 m/s covers 6.7 mm
+    /// in a 1/30 s step. With the bundled policy at 1/30 x 4 (sphere, λ 0.75, 10 episodes) 2 mm
+    /// let the tips sink up to 1.7 mm, 6 mm and 10 mm 1.0 mm. (Rapier's 2 cm default is too large
+    /// at hand scale.)
     pub prediction_distance: f64,
     /// Gravity in the world frame, m/s². Default `[0, 0, -9.81]` (Z up).
     pub gravity: [f64; 3],
@@ -115,10 +121,10 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
-            dt: 1.0 / 60.0,
-            solver_iterations: 2,
+            dt: 1.0 / 30.0,
+            solver_iterations: 4,
             pgs_iterations: 2,
-            prediction_distance: 0.002,
+            prediction_distance: 0.006,
             gravity: [0.0, 0.0, -9.81],
             contact_frequency: 240.0,
             static_contact_frequency: 60.0,
