@@ -80,12 +80,13 @@ pub struct SimConfig {
     /// Physics time step, s. Default `1/30` (one step per 30 Hz control period, solved in
     /// [`Self::solver_iterations`] = 4 substeps of 1/120 s). The accuracy tests of this crate and
     /// of vg-env run at the default. Rapier rebuilds the contacts and the solver's buffers once
-    /// a step, so one step of 4 substeps costs less than two of 2 at the same substep length: on
-    /// the closed anchor grasp ([`crate::anchor`], 3 s runs, same call) 1/30 x 4 gave 1.25-1.3x
-    /// the simulated seconds per wall second of 1/60 x 2, with all five tips on the sphere, at
-    /// most 0.81 mm penetration and 2.1 mm drift (1/60 x 2: 0.81-0.86 mm, 4.2 mm). 1/30 x 3
-    /// let the tips sink 1.4 mm and 1/30 x 2 lost the sphere (54 mm); 1/60 x 1 with 4 PGS
-    /// sweeps lost it as well (52 mm): substeps of 1/120 s are what the grasp needs.
+    /// a step, so one step of 4 substeps costs less than two of 2 at the same substep length.
+    /// On the closed anchor grasp ([`crate::anchor`], `vgrasp bench physics`, 3 x 3 s, MuJoCo
+    /// in the same call): 1/30 x 4 ran at 0.90x MuJoCo's simulated seconds per wall second
+    /// where 1/60 x 2 ran at 0.81x, with 4.9 tips on the sphere, 0.96-1.16 mm penetration and
+    /// 3.4-3.5 mm drift for both. 1/30 x 3 let the tips sink 1.4 mm and 1/30 x 2 lost the
+    /// sphere (54 mm); 1/60 x 1 with 4 PGS sweeps lost it as well (52 mm): substeps of 1/120 s
+    /// are what the grasp needs.
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
     /// matrices with their Coriolis terms, the largest share of a step). Default `4`, substeps
@@ -101,9 +102,10 @@ pub struct SimConfig {
     pub pgs_iterations: usize,
     /// Distance at which rapier starts predictive contacts, m. Default `0.006`: a contact must
     /// exist before a step that closes the gap, and a fingertip moving at 0.2 m/s covers 6.7 mm
-    /// in a 1/30 s step. With the bundled policy at 1/30 x 4 (sphere, λ 0.75, 10 episodes) 2 mm
-    /// let the tips sink up to 1.7 mm, 6 mm and 10 mm 1.0 mm. (Rapier's 2 cm default is too large
-    /// at hand scale.)
+    /// in a 1/30 s step. A policy trained at dt 1/60, run at 1/30 x 4 (sphere, 10 episodes):
+    /// at λ 0.75 2 mm let the tips sink up to 1.7 mm, 6 and 10 mm 1.0 mm; at λ 1.0 4 mm 1.46 mm
+    /// and 6 mm 1.30 mm. On the static closed anchor grasp 2 and 4 mm gave 0.83-0.85 mm and
+    /// 6 mm 0.96-1.16 mm. (Rapier's 2 cm default is too large at hand scale.)
     pub prediction_distance: f64,
     /// Gravity in the world frame, m/s². Default `[0, 0, -9.81]` (Z up).
     pub gravity: [f64; 3],
