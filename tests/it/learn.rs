@@ -132,10 +132,12 @@ fn bench_physics_json() {
     assert!(v["physics_steps_per_second"].as_f64().unwrap() > 0.0);
     assert!(v["pool_steps_per_second"]["1"].as_f64().unwrap() > 0.0);
     assert!(v["pool_steps_per_second"]["2"].as_f64().unwrap() > 0.0);
-    assert!((v["dt"].as_f64().unwrap() - 1.0 / 60.0).abs() < 1e-12);
+    assert!((v["dt"].as_f64().unwrap() - 1.0 / 30.0).abs() < 1e-12);
+    assert_eq!(v["solver"], serde_json::json!([4, 2]));
+    assert!((v["prediction_distance"].as_f64().unwrap() - 0.006).abs() < 1e-12);
     let sim = v["sim_seconds_per_second"].as_f64().unwrap();
     let steps = v["physics_steps_per_second"].as_f64().unwrap();
-    assert!((sim - steps / 60.0).abs() < 1e-6 * sim);
+    assert!((sim - steps / 30.0).abs() < 1e-6 * sim);
 
     // another dt: the steps per control period follow it; one past the period is refused
     let out = crate::vgrasp(
@@ -150,17 +152,30 @@ fn bench_physics_json() {
             "--agents",
             "2",
             "--dt",
-            "0.008333333333333333",
+            "0.016666666666666666",
+            "--solver-iterations",
+            "2",
+            "--prediction-distance",
+            "0.002",
             "--json",
         ],
     );
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!((v["dt"].as_f64().unwrap() - 1.0 / 120.0).abs() < 1e-12);
+    assert!((v["dt"].as_f64().unwrap() - 1.0 / 60.0).abs() < 1e-12);
+    assert_eq!(v["solver"], serde_json::json!([2, 2]));
+    assert!((v["prediction_distance"].as_f64().unwrap() - 0.002).abs() < 1e-12);
     let out = crate::vgrasp(dir.path(), &["bench", "physics", "--dt", "0.05"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--dt"), "{err}");
+    let out = crate::vgrasp(
+        dir.path(),
+        &["bench", "physics", "--prediction-distance=-0.001"],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--prediction-distance"), "{err}");
 }
 
 fn metrics_steps(path: &std::path::Path) -> Vec<f64> {
