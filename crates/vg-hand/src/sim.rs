@@ -84,7 +84,7 @@ pub struct SimConfig {
     /// On the closed anchor grasp ([`crate::anchor`], `vgrasp bench physics`, 3 x 3 s, MuJoCo
     /// in the same call): 1/30 x 4 ran at 0.90x MuJoCo's simulated seconds per wall second
     /// where 1/60 x 2 ran at 0.81x, with 4.9 tips on the sphere, 0.96-1.16 mm penetration and
-    /// 3.4-3.5 mm drift for both. 1/30 x 3 let the tips sink 1.4 mm and 1/30 x 2 lost the
+    /// 3.4-3.5 mm drift for both (a later 5 x 3 s call: 1.02x, 1.07 mm, 3.6 mm). 1/30 x 3 let the tips sink 1.4 mm and 1/30 x 2 lost the
     /// sphere (54 mm); 1/60 x 1 with 4 PGS sweeps lost it as well (52 mm): substeps of 1/120 s
     /// are what the grasp needs.
     pub dt: f64,
