@@ -133,8 +133,9 @@ fn bench_physics_json() {
     assert!(v["pool_steps_per_second"]["1"].as_f64().unwrap() > 0.0);
     assert!(v["pool_steps_per_second"]["2"].as_f64().unwrap() > 0.0);
     assert!((v["dt"].as_f64().unwrap() - 1.0 / 30.0).abs() < 1e-12);
-    assert_eq!(v["solver"], serde_json::json!([4, 2]));
+    assert_eq!(v["solver"], serde_json::json!([4, 4]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.006).abs() < 1e-12);
+    assert!((v["soft_ccd_prediction"].as_f64().unwrap() - 0.03).abs() < 1e-12);
     let sim = v["sim_seconds_per_second"].as_f64().unwrap();
     let steps = v["physics_steps_per_second"].as_f64().unwrap();
     assert!((sim - steps / 30.0).abs() < 1e-6 * sim);
@@ -155,8 +156,12 @@ fn bench_physics_json() {
             "0.016666666666666666",
             "--solver-iterations",
             "2",
+            "--pgs-iterations",
+            "2",
             "--prediction-distance",
             "0.002",
+            "--soft-ccd-prediction",
+            "0",
             "--json",
         ],
     );
@@ -165,6 +170,7 @@ fn bench_physics_json() {
     assert!((v["dt"].as_f64().unwrap() - 1.0 / 60.0).abs() < 1e-12);
     assert_eq!(v["solver"], serde_json::json!([2, 2]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.002).abs() < 1e-12);
+    assert_eq!(v["soft_ccd_prediction"].as_f64(), Some(0.0));
     let out = crate::vgrasp(dir.path(), &["bench", "physics", "--dt", "0.05"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -176,6 +182,13 @@ fn bench_physics_json() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--prediction-distance"), "{err}");
+    let out = crate::vgrasp(
+        dir.path(),
+        &["bench", "physics", "--soft-ccd-prediction=-0.01"],
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--soft-ccd-prediction"), "{err}");
 }
 
 fn metrics_steps(path: &std::path::Path) -> Vec<f64> {

@@ -72,12 +72,16 @@ pub struct PhysicsArgs {
     /// Solver iterations per physics step (default: the hand's, 4).
     #[arg(long)]
     pub solver_iterations: Option<usize>,
-    /// PGS sweeps per solver iteration (default: the hand's, 2).
+    /// PGS sweeps per solver iteration (default: the hand's, 4).
     #[arg(long)]
     pub pgs_iterations: Option<usize>,
     /// Contact prediction distance, m (default: the hand's, 0.006).
     #[arg(long)]
     pub prediction_distance: Option<f64>,
+    /// Soft-CCD prediction distance of the finger links, m; 0 turns it off (default: the
+    /// hand's, 0.03).
+    #[arg(long)]
+    pub soft_ccd_prediction: Option<f64>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -111,6 +115,13 @@ impl PhysicsArgs {
             );
             config.prediction_distance = d;
         }
+        if let Some(d) = self.soft_ccd_prediction {
+            anyhow::ensure!(
+                d.is_finite() && d >= 0.0,
+                "--soft-ccd-prediction must be non-negative, got {d}"
+            );
+            config.soft_ccd_prediction = d;
+        }
         Ok(config)
     }
 }
@@ -140,6 +151,8 @@ pub struct PhysicsReport {
     solver: [usize; 2],
     /// Contact prediction distance, m.
     prediction_distance: f64,
+    /// Soft-CCD prediction distance of the finger links, m (0: off).
+    soft_ccd_prediction: f64,
     physics_steps_per_second: f64,
     sim_seconds_per_second: f64,
     pool_steps_per_second: std::collections::BTreeMap<String, f64>,
@@ -312,6 +325,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     cfg.solver_iterations = config.solver_iterations;
     cfg.pgs_iterations = config.pgs_iterations;
     cfg.prediction_distance = config.prediction_distance;
+    cfg.soft_ccd_prediction = config.soft_ccd_prediction;
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
     let spec = HandSpec::default();
     let pool_scenario = match args.scenario {
@@ -345,6 +359,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         dt,
         solver: [config.solver_iterations, config.pgs_iterations],
         prediction_distance: config.prediction_distance,
+        soft_ccd_prediction: config.soft_ccd_prediction,
         physics_steps_per_second: physics,
         sim_seconds_per_second: physics * dt,
         pool_scaling: pool_rates["2"] / pool_rates["1"],

@@ -97,10 +97,12 @@ pub struct EnvConfig {
     pub substeps: usize,
     /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (4).
     pub solver_iterations: usize,
-    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (2).
+    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (4).
     pub pgs_iterations: usize,
     /// Contact prediction distance, m. Default: [`SimConfig`]'s (0.006).
     pub prediction_distance: f64,
+    /// Soft-CCD prediction distance of the finger links, m. Default: [`SimConfig`]'s (0.03).
+    pub soft_ccd_prediction: f64,
     /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
     /// default is most of a fingertip's radius at hand scale).
     pub allowed_penetration: f64,
@@ -149,6 +151,7 @@ impl Default for EnvConfig {
             solver_iterations: SimConfig::default().solver_iterations,
             pgs_iterations: SimConfig::default().pgs_iterations,
             prediction_distance: SimConfig::default().prediction_distance,
+            soft_ccd_prediction: SimConfig::default().soft_ccd_prediction,
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
@@ -223,6 +226,7 @@ impl EnvConfig {
             solver_iterations: self.solver_iterations,
             pgs_iterations: self.pgs_iterations,
             prediction_distance: self.prediction_distance,
+            soft_ccd_prediction: self.soft_ccd_prediction,
             contact_frequency: self.contact_frequency,
             static_contact_frequency: self.static_contact_frequency,
             ..SimConfig::default()
@@ -513,6 +517,7 @@ impl GraspEnv {
             self.cfg.allowed_penetration as f32;
         let hand = HandBuilder::new(self.spec.clone())
             .palm_pose(self.palm_pose)
+            .config(self.cfg.sim_config())
             .insert(&mut world)
             .expect("validated hand");
         hand.set_joint_angles(&mut world, &self.reference.angles[0]);

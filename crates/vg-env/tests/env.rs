@@ -122,10 +122,12 @@ fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
 
 #[test]
 fn the_hold_test_keeps_the_grip_the_episode_ended_with() {
-    // the reference closes inside the sphere it was solved for (λ 0.75): the feedforward keeps
-    // pressing toward it, so the sphere stays; locking the measured pose takes the squeeze away
-    let keep = feedforward_hold(0.75, HoldGrip::KeepControl);
-    let lock = feedforward_hold(0.75, HoldGrip::LockPose);
+    // the reference closes onto the sphere it was solved for (λ 0.75; the feedforward alone
+    // holds from λ 0.74-0.76 up, depending on the solver settings), inside a slightly larger
+    // one: the feedforward keeps pressing toward it, so the sphere stays; locking the measured
+    // pose takes the squeeze away
+    let keep = feedforward_hold(0.8, HoldGrip::KeepControl);
+    let lock = feedforward_hold(0.8, HoldGrip::LockPose);
     assert!(keep.success, "kept grip let go: {} m", keep.displacement);
     assert!(
         keep.displacement < lock.displacement,
@@ -245,6 +247,13 @@ fn bad_configs_name_the_field() {
                 ..Default::default()
             },
             "static-contact-frequency",
+        ),
+        (
+            EnvConfig {
+                soft_ccd_prediction: -0.01,
+                ..Default::default()
+            },
+            "env.soft-ccd-prediction",
         ),
         (
             EnvConfig {
@@ -394,3 +403,42 @@ fn the_sphere_reference_closes_all_five_tips_onto_the_centre() {
         );
     }
 }
+
+/// Every finger closing at full speed (velocity actions of 4 rad/s on every joint, the
+/// abduction at 0 or ±4 rad/s) onto the fixed sphere: the deepest penetration of any hand
+/// collider over the episode, mm.
+fn full_effort_penetration(lambda: f64, abduction: f64, soft_ccd: f64) -> f64 {
+    let mut cfg = EnvConfig {
+        action_mode: ActionMode::Velocity,
+        soft_ccd_prediction: soft_ccd,
+        ..EnvConfig::default()
+    };
+    cfg.object.kinds = vec![ObjectKind::Sphere];
+    cfg.object.lambda_range = [lambda, lambda];
+    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(1));
+    let a: [f64; ACT_DIM] = std::array::from_fn(|j| if j % 4 == 1 { abduction } else { 4.0 });
+    loop {
+        let s = env.step(&a).unwrap();
+        if s.truncated || s.terminated {
+            return s.info.episode.unwrap().max_penetration_mm;
+        }
+    }
+}
+
+#[test]
+fn fingers_closing_at_full_speed_do_not_sink_into_the_object() {
+    for lambda in [0.75, 1.2] {
+        for abduction in [0.0, 4.0, -4.0] {
+            let pen = full_effort_penetration(lambda, abduction, 0.03);
+            assert!(
+                pen <= 2.0,
+                "λ {lambda}, abduction {abduction} rad/s: penetration {pen:.2} mm"
+            );
+        }
+    }
+    // the lever: without soft CCD a phalanx covers more than the prediction distance in a step
+    let pen = full_effort_penetration(0.75, -4.0, 0.0);
+    assert!(pen > 4.0, "without soft CCD: {pen:.2} mm");
+}
+

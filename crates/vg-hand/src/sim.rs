@@ -97,9 +97,21 @@ pub struct SimConfig {
     pub solver_iterations: usize,
     /// Projected Gauss-Seidel sweeps inside each solver iteration (rapier's
     /// `num_internal_pgs_iterations`); unlike `solver-iterations`, an extra sweep does not
-    /// recompute the multibody mass matrices, so it costs little. Default `2`: with 2 x 1 the
-    /// closed hand dropped a sphere in 6 of 9 trials, with 2 x 2 in none.
+    /// recompute the multibody mass matrices, so it costs little. Default `4`: with 2 x 1 the
+    /// closed hand dropped a sphere in 6 of 9 trials, with 2 x 2 in none; at 4 x 2 the contact
+    /// and the joint limit do not converge where a fingertip presses sideways on the object (a
+    /// trained policy's episodes, sphere, 10 each: the ring finger's abduction up to 4.5° past
+    /// its limit at λ 0.75, 10° at λ 1.0), at 4 x 4 0.5° and 1.7°, for 3% of a step on the
+    /// closed anchor grasp (whose deepest tip went from 0.96 to 0.71 mm).
     pub pgs_iterations: usize,
+    /// Soft continuous collision detection of the finger links (rapier's per-body
+    /// `soft_ccd_prediction`), m: a link's contacts are predicted along its velocity over the
+    /// step, up to this distance, beside [`Self::prediction_distance`]. Default `0.03`. A finger
+    /// closing at full speed covers a centimetre in a 1/30 s step, more than the prediction
+    /// distance: closing every finger at 4 rad/s onto a fixed sphere sank a phalanx 6-9 mm into
+    /// it without soft CCD, 1.0-1.8 mm with 3 cm (`vg-env`'s full-effort test), at no cost
+    /// above the measurement noise on the closed and random anchor scenes. `0` turns it off.
+    pub soft_ccd_prediction: f64,
     /// Distance at which rapier starts predictive contacts, m. Default `0.006`: a contact must
     /// exist before a step that closes the gap, and a fingertip moving at 0.2 m/s covers 6.7 mm
     /// in a 1/30 s step. A policy trained at dt 1/60, run at 1/30 x 4 (sphere, 10 episodes):
@@ -125,8 +137,9 @@ impl Default for SimConfig {
         SimConfig {
             dt: 1.0 / 30.0,
             solver_iterations: 4,
-            pgs_iterations: 2,
+            pgs_iterations: 4,
             prediction_distance: 0.006,
+            soft_ccd_prediction: 0.03,
             gravity: [0.0, 0.0, -9.81],
             contact_frequency: 240.0,
             static_contact_frequency: 60.0,
@@ -155,11 +168,16 @@ impl SimConfig {
                 "must be at least 1, got 0",
             ));
         }
-        if !(self.prediction_distance.is_finite() && self.prediction_distance >= 0.0) {
-            return Err(HandError::invalid(
-                "prediction-distance",
-                format!("must be non-negative, got {}", self.prediction_distance),
-            ));
+        for (field, v) in [
+            ("prediction-distance", self.prediction_distance),
+            ("soft-ccd-prediction", self.soft_ccd_prediction),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(HandError::invalid(
+                    field,
+                    format!("must be non-negative, got {v}"),
+                ));
+            }
         }
         for (field, v) in [
             ("contact-frequency", self.contact_frequency),
@@ -236,7 +254,8 @@ impl HandBuilder {
         self
     }
 
-    /// World settings used by [`HandBuilder::build`] (ignored by [`HandBuilder::insert`]).
+    /// World settings used by [`HandBuilder::build`]. [`HandBuilder::insert`] leaves the
+    /// world's settings alone and takes only the links' [`SimConfig::soft_ccd_prediction`].
     pub fn config(mut self, config: SimConfig) -> Self {
         self.config = config;
         self
@@ -252,6 +271,8 @@ impl HandBuilder {
     /// Inserts the hand into an existing `world` (whose settings are left alone) and returns
     /// its handles.
     pub fn insert(self, world: &mut PhysicsWorld) -> Result<Hand, HandError> {
+        self.config.validate()?;
+        let soft_ccd = self.config.soft_ccd_prediction as f32;
         let kin = Kinematics::new(&self.spec)?;
         let spec = self.spec;
         let palm_pose = self.palm_pose;
@@ -286,6 +307,7 @@ impl HandBuilder {
                     .can_sleep(false)
                     .linear_damping(0.0)
                     .angular_damping(0.0)
+                    .soft_ccd_prediction(soft_ccd)
             };
             let knuckle = world.insert_body(dynamic(&chain.knuckle).additional_mass_properties(
                 MassProperties::new(Vector::ZERO, KNUCKLE_BODY_MASS as f32, Vector::splat(1e-8)),
