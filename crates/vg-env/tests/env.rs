@@ -441,4 +441,3 @@ fn fingers_closing_at_full_speed_do_not_sink_into_the_object() {
     let pen = full_effort_penetration(0.75, -4.0, 0.0);
     assert!(pen > 4.0, "without soft CCD: {pen:.2} mm");
 }
-
