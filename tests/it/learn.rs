@@ -171,24 +171,17 @@ fn bench_physics_json() {
     assert_eq!(v["solver"], serde_json::json!([2, 2]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.002).abs() < 1e-12);
     assert_eq!(v["soft_ccd_prediction"].as_f64(), Some(0.0));
-    let out = crate::vgrasp(dir.path(), &["bench", "physics", "--dt", "0.05"]);
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--dt"), "{err}");
-    let out = crate::vgrasp(
-        dir.path(),
-        &["bench", "physics", "--prediction-distance=-0.001"],
-    );
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--prediction-distance"), "{err}");
-    let out = crate::vgrasp(
-        dir.path(),
-        &["bench", "physics", "--soft-ccd-prediction=-0.01"],
-    );
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--soft-ccd-prediction"), "{err}");
+    // bad values are refused, naming the option
+    for (arg, name) in [
+        ("--dt=0.05", "--dt"),
+        ("--prediction-distance=-0.001", "--prediction-distance"),
+        ("--soft-ccd-prediction=-0.01", "--soft-ccd-prediction"),
+    ] {
+        let out = crate::vgrasp(dir.path(), &["bench", "physics", arg]);
+        assert!(!out.status.success(), "{arg} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(name), "{arg}: {err}");
+    }
 }
 
 fn metrics_steps(path: &std::path::Path) -> Vec<f64> {

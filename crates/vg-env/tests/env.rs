@@ -61,11 +61,7 @@ fn nan_actions_are_errors() {
 }
 
 fn track(lambda: f64) -> (vg_env::EpisodeInfo, GraspEnv) {
-    let mut cfg = EnvConfig::default();
-    cfg.object.kinds = vec![ObjectKind::Sphere];
-    cfg.object.lambda_range = [lambda, lambda];
-    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
-    env.reset(Some(1));
+    let mut env = sphere_env(EnvConfig::default(), lambda);
     let ep = loop {
         let a = tracking_action(&env);
         let s = env.step(&a).unwrap();
@@ -99,18 +95,24 @@ fn tracking_the_reference_closes_on_the_object_without_penetrating() {
     assert!(hold.displacement.is_finite());
 }
 
-/// The reference played by the `residual` feedforward alone (zero actions) on a sphere, then
-/// the hold test with `grip`.
-fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
-    let mut cfg = EnvConfig {
-        action_mode: ActionMode::Residual,
-        hold_grip: grip,
-        ..EnvConfig::default()
-    };
+/// An environment with `cfg` on the reference and a sphere of size `lambda`, reset with seed 1.
+fn sphere_env(mut cfg: EnvConfig, lambda: f64) -> GraspEnv {
     cfg.object.kinds = vec![ObjectKind::Sphere];
     cfg.object.lambda_range = [lambda, lambda];
     let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
     env.reset(Some(1));
+    env
+}
+
+/// The reference played by the `residual` feedforward alone (zero actions) on a sphere, then
+/// the hold test with `grip`.
+fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
+    let cfg = EnvConfig {
+        action_mode: ActionMode::Residual,
+        hold_grip: grip,
+        ..EnvConfig::default()
+    };
+    let mut env = sphere_env(cfg, lambda);
     loop {
         let s = env.step(&[0.0; ACT_DIM]).unwrap();
         if s.truncated || s.terminated {
@@ -408,15 +410,12 @@ fn the_sphere_reference_closes_all_five_tips_onto_the_centre() {
 /// abduction at 0 or ±4 rad/s) onto the fixed sphere: the deepest penetration of any hand
 /// collider over the episode, mm.
 fn full_effort_penetration(lambda: f64, abduction: f64, soft_ccd: f64) -> f64 {
-    let mut cfg = EnvConfig {
+    let cfg = EnvConfig {
         action_mode: ActionMode::Velocity,
         soft_ccd_prediction: soft_ccd,
         ..EnvConfig::default()
     };
-    cfg.object.kinds = vec![ObjectKind::Sphere];
-    cfg.object.lambda_range = [lambda, lambda];
-    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
-    env.reset(Some(1));
+    let mut env = sphere_env(cfg, lambda);
     let a: [f64; ACT_DIM] = std::array::from_fn(|j| if j % 4 == 1 { abduction } else { 4.0 });
     loop {
         let s = env.step(&a).unwrap();
