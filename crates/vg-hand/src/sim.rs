@@ -16,7 +16,13 @@
 //!   colliders would otherwise give NaN).
 //! - Every joint has a limit (from the spec) and a force-based motor
 //!   ([`rapier3d::prelude::MotorModel::ForceBased`]: the default acceleration-based model scales
-//!   with the tiny link inertia).
+//!   with the tiny link inertia). Rapier emits a limit's constraint only once the joint is past
+//!   it, so a contact pressing a finger sideways can push it over within a substep: the solver
+//!   settings ([`SimConfig::pgs_iterations`]) decide by how much.
+//! - The finger links have soft continuous collision detection
+//!   ([`SimConfig::soft_ccd_prediction`]): a link's contacts are predicted along its velocity,
+//!   so a finger closing faster than the prediction distance per step does not sink into the
+//!   object.
 //!
 //! Body frames are the kinematic model's link frames ([`crate::kinematics`]), so
 //! [`Hand::link_poses`] and [`crate::kinematics::Kinematics::forward`] agree for equal angles.
