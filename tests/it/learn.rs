@@ -136,6 +136,8 @@ fn bench_physics_json() {
     assert_eq!(v["solver"], serde_json::json!([4, 4]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.006).abs() < 1e-12);
     assert!((v["soft_ccd_prediction"].as_f64().unwrap() - 0.03).abs() < 1e-12);
+    let limit = v["max_limit_violation_deg"].as_f64().unwrap();
+    assert!((0.0..90.0).contains(&limit), "limit violation {limit}");
     let sim = v["sim_seconds_per_second"].as_f64().unwrap();
     let steps = v["physics_steps_per_second"].as_f64().unwrap();
     assert!((sim - steps / 30.0).abs() < 1e-6 * sim);

@@ -161,6 +161,8 @@ pub struct PhysicsReport {
     mean_tips_in_contact: f64,
     /// Deepest fingertip penetration into the sphere over the measurement, mm.
     max_penetration_mm: f64,
+    /// The most any joint went past its limit over the measurement, degrees.
+    max_limit_violation_deg: f64,
     /// `closed` only: the most the held sphere moved over one measurement, mm (a grasp that
     /// holds stays within a few mm).
     sphere_drift_mm: Option<f64>,
@@ -183,6 +185,8 @@ struct PhysicsRun {
     steps_per_second: f64,
     tips: f64,
     max_penetration: f64,
+    /// The most any joint went past its limit, radians.
+    max_limit_violation: f64,
     /// `closed` only: how far the sphere moved over the measurement, m.
     sphere_drift: Option<f64>,
 }
@@ -201,6 +205,7 @@ fn physics_rate(
     let mut scene = start_scene()?;
     let start_center = scene.sphere_center();
     let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
+    let mut limit = 0.0f64;
     let mut spent = 0.0;
     while spent < seconds {
         if scenario == Scenario::Random
@@ -217,6 +222,10 @@ fn physics_rate(
         control += 1;
         tips += scene.tips_in_contact();
         pen = pen.max(scene.max_tip_penetration());
+        let q = scene.sim().joint_angles();
+        for (a, [lo, hi]) in q.iter().zip(scene.sim().hand().joint_limits()) {
+            limit = limit.max(lo - a).max(a - hi);
+        }
     }
     anyhow::ensure!(
         scene.sim().is_finite(),
@@ -226,6 +235,7 @@ fn physics_rate(
         steps_per_second: steps as f64 / spent,
         tips: tips as f64 / control.max(1) as f64,
         max_penetration: pen,
+        max_limit_violation: limit,
         sphere_drift: (scenario == Scenario::Closed)
             .then(|| (scene.sphere_center() - start_center).norm()),
     })
@@ -290,7 +300,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         (Some(dir), Some(name)) => Some((dir, name)),
         (None, _) => None,
     };
-    let (mut ours, mut tips, mut pen) = (Vec::new(), 0.0, 0.0f64);
+    let (mut ours, mut tips, mut pen, mut limit) = (Vec::new(), 0.0, 0.0f64, 0.0f64);
     let mut drift: Option<f64> = None;
     let (mut mj_rollout, mut mj_single, mut mj_dt) = (Vec::new(), Vec::new(), 0.0);
     for _ in 0..args.repeats {
@@ -298,6 +308,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         ours.push(r.steps_per_second);
         tips += r.tips / args.repeats as f64;
         pen = pen.max(r.max_penetration);
+        limit = limit.max(r.max_limit_violation);
         drift = r.sphere_drift.map(|d| drift.map_or(d, |m| m.max(d)));
         if let Some((dir, name)) = mujoco_scenario {
             let (rollout, single, dt) = mujoco_rate(dir, &args.python, name, args.seconds)?;
@@ -366,6 +377,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         pool_steps_per_second: pool_rates,
         mean_tips_in_contact: tips,
         max_penetration_mm: 1e3 * pen,
+        max_limit_violation_deg: limit.to_degrees(),
         sphere_drift_mm: drift.map(|d| 1e3 * d),
         mujoco,
     };
@@ -378,8 +390,12 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
             args.scenario, dt, cfg.substeps, config.solver_iterations, config.pgs_iterations
         );
         println!(
-            "physics steps/s     {:.0} (one core, median of {}; {:.1} tips in contact, max penetration {:.2} mm)",
-            physics, args.repeats, report.mean_tips_in_contact, report.max_penetration_mm
+            "physics steps/s     {:.0} (one core, median of {}; {:.1} tips in contact, max penetration {:.2} mm, joints at most {:.2}° past their limits)",
+            physics,
+            args.repeats,
+            report.mean_tips_in_contact,
+            report.max_penetration_mm,
+            report.max_limit_violation_deg
         );
         println!("sim seconds/s       {:.1}", report.sim_seconds_per_second);
         if let Some(d) = report.sphere_drift_mm {
