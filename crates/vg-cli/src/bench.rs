@@ -101,27 +101,24 @@ impl PhysicsArgs {
             config.dt = dt;
         }
         if let Some(n) = self.solver_iterations {
-            anyhow::ensure!(n > 0, "--solver-iterations must be at least 1");
             config.solver_iterations = n;
         }
         if let Some(n) = self.pgs_iterations {
-            anyhow::ensure!(n > 0, "--pgs-iterations must be at least 1");
             config.pgs_iterations = n;
         }
         if let Some(d) = self.prediction_distance {
-            anyhow::ensure!(
-                d.is_finite() && d >= 0.0,
-                "--prediction-distance must be non-negative, got {d}"
-            );
             config.prediction_distance = d;
         }
         if let Some(d) = self.soft_ccd_prediction {
-            anyhow::ensure!(
-                d.is_finite() && d >= 0.0,
-                "--soft-ccd-prediction must be non-negative, got {d}"
-            );
             config.soft_ccd_prediction = d;
         }
+        // the hand's own checks, named by the option (its fields are the options' names)
+        config.validate().map_err(|e| match e {
+            vg_hand::HandError::InvalidSpec { field, reason } => {
+                anyhow::anyhow!("--{field} {reason}")
+            }
+            other => other.into(),
+        })?;
         Ok(config)
     }
 }
@@ -222,10 +219,8 @@ fn physics_rate(
         control += 1;
         tips += scene.tips_in_contact();
         pen = pen.max(scene.max_tip_penetration());
-        let q = scene.sim().joint_angles();
-        for (a, [lo, hi]) in q.iter().zip(scene.sim().hand().joint_limits()) {
-            limit = limit.max(lo - a).max(a - hi);
-        }
+        let sim = scene.sim();
+        limit = limit.max(sim.hand().limit_violation(&sim.joint_angles()));
     }
     anyhow::ensure!(
         scene.sim().is_finite(),

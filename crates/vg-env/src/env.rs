@@ -512,12 +512,13 @@ impl GraspEnv {
     }
 
     fn build_scene(&self) -> Scene {
-        let mut world = self.cfg.sim_config().world().expect("validated settings");
+        let sim = self.cfg.sim_config();
+        let mut world = sim.world().expect("validated settings");
         world.integration_parameters.normalized_allowed_linear_error =
             self.cfg.allowed_penetration as f32;
         let hand = HandBuilder::new(self.spec.clone())
             .palm_pose(self.palm_pose)
-            .config(self.cfg.sim_config())
+            .config(sim)
             .insert(&mut world)
             .expect("validated hand");
         hand.set_joint_angles(&mut world, &self.reference.angles[0]);
@@ -724,14 +725,7 @@ impl GraspEnv {
         }
         let tip_contact = tip_dist.map(|d| d < self.cfg.contact_tolerance);
         let centroid = vg_hand::kinematics::centroid(&tips);
-        let limits = self.spec.joint_limits_rad();
-        let limit_violation = (0..NUM_JOINTS)
-            .map(|j| {
-                (limits[j][0] - angles[j])
-                    .max(angles[j] - limits[j][1])
-                    .max(0.0)
-            })
-            .fold(0.0, f64::max);
+        let limit_violation = s.hand.limit_violation(&angles);
         Measured {
             angles,
             positions: links.map(|l| Point3::from(l.translation.vector)),

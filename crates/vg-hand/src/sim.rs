@@ -90,9 +90,9 @@ pub struct SimConfig {
     /// On the closed anchor grasp ([`crate::anchor`], `vgrasp bench physics`, 3 x 3 s, MuJoCo
     /// in the same call): 1/30 x 4 ran at 0.90x MuJoCo's simulated seconds per wall second
     /// where 1/60 x 2 ran at 0.81x, with 4.9 tips on the sphere, 0.96-1.16 mm penetration and
-    /// 3.4-3.5 mm drift for both (a later 5 x 3 s call: 1.02x, 1.07 mm, 3.6 mm). 1/30 x 3 let the tips sink 1.4 mm and 1/30 x 2 lost the
-    /// sphere (54 mm); 1/60 x 1 with 4 PGS sweeps lost it as well (52 mm): substeps of 1/120 s
-    /// are what the grasp needs. (These figures are at 2 PGS sweeps without soft CCD; see
+    /// 3.4-3.5 mm drift for both (a later 5 x 3 s call: 1.02x, 1.07 mm, 3.6 mm). 1/30 x 3 let
+    /// the tips sink 1.4 mm and 1/30 x 2 lost the sphere (54 mm); 1/60 x 1 with 4 PGS sweeps
+    /// lost it as well (52 mm): substeps of 1/120 s are what the grasp needs. (These figures are at 2 PGS sweeps without soft CCD; see
     /// [`Self::pgs_iterations`] and [`Self::soft_ccd_prediction`] for what those cost.)
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
@@ -480,6 +480,15 @@ impl Hand {
     /// The joint limits, `[min, max]` radians.
     pub fn joint_limits(&self) -> &[[f64; 2]; NUM_JOINTS] {
         &self.limits
+    }
+
+    /// How far the joint furthest outside its limits is past them, radians (0 when every
+    /// angle is inside).
+    pub fn limit_violation(&self, angles: &[f64; NUM_JOINTS]) -> f64 {
+        angles
+            .iter()
+            .zip(&self.limits)
+            .fold(0.0, |m, (a, [lo, hi])| m.max(lo - a).max(a - hi))
     }
 
     fn set_passive_properties(&self, world: &mut PhysicsWorld) -> Result<(), HandError> {
