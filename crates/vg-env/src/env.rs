@@ -525,24 +525,17 @@ impl GraspEnv {
         let size = self.object_size();
         let o = &self.cfg.object;
         let c = self.reference.grasp_centroid;
-        let min_z = self.spec.palm.half_extents[2] + self.kind.half_height(size) + 0.002;
+        let min_z = self.spec.palm.half_extents[2] + o.half_height(self.kind, size) + 0.002;
         let c = c + self.offset;
         let centre = Point3::new(c.x, c.y, c.z.max(min_z));
-        let (shape, rot) = match self.kind {
-            ObjectKind::Sphere => (
-                ColliderBuilder::ball((0.5 * size) as f32),
-                UnitQuaternion::identity(),
-            ),
-            ObjectKind::Cube => {
-                let h = (0.5 * size) as f32;
-                (ColliderBuilder::cuboid(h, h, h), UnitQuaternion::identity())
-            }
-            ObjectKind::Cylinder => (
-                ColliderBuilder::cylinder((0.75 * size) as f32, (0.5 * size) as f32),
-                // rapier's cylinder axis is Y; lay it along the palm's X
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
-            ),
+        let h = o.half_extents(self.kind, size).map(|h| h as f32);
+        let shape = match self.kind {
+            ObjectKind::Sphere => ColliderBuilder::ball(h[0]),
+            ObjectKind::Cube => ColliderBuilder::cuboid(h[0], h[1], h[2]),
+            // rapier's cylinder axis is its Y, as the shape frame's
+            ObjectKind::Cylinder => ColliderBuilder::cylinder(h[1], h[0]),
         };
+        let rot = o.rotation(self.kind);
         let world_pose =
             self.palm_pose * Isometry3::from_parts(Translation3::from(centre.coords), rot);
         let body = world.insert_body(
@@ -835,10 +828,7 @@ impl GraspEnv {
             }
         });
         let size = self.object_size();
-        let half_extents = match self.kind {
-            ObjectKind::Sphere | ObjectKind::Cube => [0.5 * size; 3],
-            ObjectKind::Cylinder => [0.5 * size, 0.75 * size, 0.5 * size],
-        };
+        let half_extents = self.cfg.object.half_extents(self.kind, size);
         Some(SceneState {
             step: self.t,
             time: self.t as f64 / self.cfg.control_hz,

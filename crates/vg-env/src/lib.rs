@@ -38,7 +38,7 @@ pub use env::{
     ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HoldGrip, HoldResult, OBS_DIM, Step,
     StepInfo,
 };
-pub use objects::{ObjectConfig, ObjectKind};
+pub use objects::{ObjectConfig, ObjectKind, PalmAxis};
 pub use pool::{AutoresetMode, EnvPool};
 pub use reward::{RewardConfig, RewardMode, RewardTerms};
 pub use scene::SceneState;

@@ -4,11 +4,18 @@
 //! |---|---|---|
 //! | `sphere` | diameter 8 cm | diameter `0.08 λ` m (λ = 0.3: 2.4 cm, λ = 1.2: 9.6 cm) |
 //! | `cube` | edge 8 cm | edge `0.08 λ` m |
-//! | `cylinder` | diameter 8 cm, length 12 cm, axis across the palm (palm `X`) | both × λ |
+//! | `cylinder` | diameter 8 cm, length 8 cm (`cylinder-length` = 1 diameter), axis across the palm (`cylinder-axis` = `x`) | both × λ |
+//!
+//! The cylinder is as long as it is wide: the four fingers wrap round its side and the thumb
+//! closes on it from the other side. At 1.5 diameters (the library's first cylinder) its ends
+//! reached the thumb's and little finger's knuckles, so even the reference grasp could not close:
+//! played through the physics without a policy it kept 37% of its frames within `d_min` (Sim) at
+//! λ = 0.75, and 100% at 1.0 or 1.1 diameters.
 //!
 //! Mass 0.1 kg whatever the size (a light object the hand can hold), friction 1.0 (as the
 //! hand's). η (Eq. 19) divides the centroid deviation by `λ · base-size`.
 
+use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::EnvError;
@@ -21,7 +28,7 @@ pub enum ObjectKind {
     Sphere,
     /// A cube.
     Cube,
-    /// A cylinder lying across the palm.
+    /// A cylinder, by default lying across the palm.
     Cylinder,
 }
 
@@ -37,11 +44,19 @@ impl ObjectKind {
             ObjectKind::Cylinder => "cylinder",
         }
     }
+}
 
-    /// Half of the object's extent along the palmar normal, for a size `size` (m).
-    pub fn half_height(self, size: f64) -> f64 {
-        0.5 * size
-    }
+/// A palm axis (the palm frame: `X` across the palm, `Y` along the fingers, `Z` the palmar
+/// normal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PalmAxis {
+    /// Across the palm, thumb side to little finger side.
+    X,
+    /// Along the fingers.
+    Y,
+    /// The palmar normal.
+    Z,
 }
 
 impl std::str::FromStr for ObjectKind {
@@ -80,6 +95,10 @@ pub struct ObjectConfig {
     /// `[-position-noise, position-noise]` along each palm axis, m. Default 0 (`vgrasp eval`
     /// uses 0.005 so its episodes differ).
     pub position_noise: f64,
+    /// The cylinder's length over its diameter. Default 1.
+    pub cylinder_length: f64,
+    /// The palm axis the cylinder's axis lies along. Default `x` (across the palm).
+    pub cylinder_axis: PalmAxis,
 }
 
 impl Default for ObjectConfig {
@@ -92,6 +111,8 @@ impl Default for ObjectConfig {
             friction: 1.0,
             damping: 0.5,
             position_noise: 0.0,
+            cylinder_length: 1.0,
+            cylinder_axis: PalmAxis::X,
         }
     }
 }
@@ -115,7 +136,11 @@ impl ObjectConfig {
                 "object.lambda-range: min {lo} is above max {hi}"
             )));
         }
-        for (name, v) in [("base-size", self.base_size), ("mass", self.mass)] {
+        for (name, v) in [
+            ("base-size", self.base_size),
+            ("mass", self.mass),
+            ("cylinder-length", self.cylinder_length),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EnvError::Config(format!(
                     "object.{name}: must be > 0, got {v}"
@@ -134,5 +159,38 @@ impl ObjectConfig {
             }
         }
         Ok(())
+    }
+
+    /// Half extents of a `kind` of size `size` (m) in its own frame along X, Y, Z, m: a
+    /// cylinder's axis is its frame's `Y`.
+    pub fn half_extents(&self, kind: ObjectKind, size: f64) -> [f64; 3] {
+        match kind {
+            ObjectKind::Sphere | ObjectKind::Cube => [0.5 * size; 3],
+            ObjectKind::Cylinder => [0.5 * size, 0.5 * self.cylinder_length * size, 0.5 * size],
+        }
+    }
+
+    /// The rotation from a `kind`'s own frame to the palm frame.
+    pub fn rotation(&self, kind: ObjectKind) -> UnitQuaternion<f64> {
+        use std::f64::consts::FRAC_PI_2;
+        match (kind, self.cylinder_axis) {
+            (ObjectKind::Cylinder, PalmAxis::X) => {
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), FRAC_PI_2)
+            }
+            (ObjectKind::Cylinder, PalmAxis::Z) => {
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), FRAC_PI_2)
+            }
+            _ => UnitQuaternion::identity(),
+        }
+    }
+
+    /// Half of a `kind`'s extent along the palmar normal for a size `size` (m).
+    pub fn half_height(&self, kind: ObjectKind, size: f64) -> f64 {
+        let h = self.half_extents(kind, size);
+        (self.rotation(kind) * Vector3::new(0.0, 0.0, 1.0))
+            .iter()
+            .zip(h)
+            .map(|(a, h)| a.abs() * h)
+            .fold(0.0, f64::max)
     }
 }

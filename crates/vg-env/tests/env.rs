@@ -271,6 +271,13 @@ fn bad_configs_name_the_field() {
             .to_string();
         assert!(e.contains(field), "{field}: {e}");
     }
+    let mut cfg = EnvConfig::default();
+    cfg.object.cylinder_length = 0.0;
+    let e = GraspEnv::new(cfg, HandSpec::default(), &r)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("object.cylinder-length"), "{e}");
     let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &r).unwrap();
     assert!(env.set_object(ObjectKind::Cube, -0.3).is_err());
     let _ = OBS_DIM;
@@ -309,7 +316,10 @@ fn the_scene_snapshot_matches_the_reference_at_reset_and_follows_the_episode() {
     }
     assert_eq!(s0.object.kind, ObjectKind::Cylinder);
     assert!((s0.object.size - 0.8 * 0.08).abs() < 1e-12);
-    assert!((s0.object.half_extents[1] - 0.75 * s0.object.size).abs() < 1e-12);
+    // a cylinder as long as it is wide: half extents of half the size on each axis
+    let length = vg_env::ObjectConfig::default().cylinder_length;
+    assert!((s0.object.half_extents[1] - 0.5 * length * s0.object.size).abs() < 1e-12);
+    assert!((s0.object.half_extents[0] - 0.5 * s0.object.size).abs() < 1e-12);
     // the object sits below the palm (palmar side down)
     assert!(s0.object_com().z < s0.palm.translation.vector.z);
     for _ in 0..10 {
@@ -404,6 +414,44 @@ fn the_sphere_reference_closes_all_five_tips_onto_the_centre() {
             100.0 * eta
         );
     }
+}
+
+/// The reference played by the `residual` feedforward alone (zero actions) onto a cylinder of
+/// `length` diameters at λ = 0.75: the episode's summary.
+fn feedforward_on_cylinder(length: f64) -> vg_env::EpisodeInfo {
+    let mut cfg = EnvConfig {
+        action_mode: ActionMode::Residual,
+        ..EnvConfig::default()
+    };
+    cfg.object.kinds = vec![ObjectKind::Cylinder];
+    cfg.object.lambda_range = [0.75, 0.75];
+    cfg.object.cylinder_length = length;
+    let mut env = GraspEnv::new(cfg, HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(1));
+    loop {
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        if let Some(e) = s.info.episode {
+            return e;
+        }
+    }
+}
+
+#[test]
+fn the_sphere_grasp_closes_on_the_default_cylinder() {
+    let e = feedforward_on_cylinder(vg_env::ObjectConfig::default().cylinder_length);
+    assert!(
+        e.sim > 0.95 && e.all_tips_step.is_some(),
+        "default cylinder: Sim {:.1}%, all tips at {:?}",
+        100.0 * e.sim,
+        e.all_tips_step
+    );
+    // a cylinder 1.5 diameters long blocks the thumb and the little finger at their knuckles
+    let long = feedforward_on_cylinder(1.5);
+    assert!(
+        long.sim < 0.7,
+        "1.5 diameters: Sim {:.1}%",
+        100.0 * long.sim
+    );
 }
 
 /// Every finger closing at full speed (velocity actions of 4 rad/s on every joint, the
