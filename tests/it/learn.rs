@@ -6,7 +6,7 @@ use crate::{fails, ok, root};
 fn train_then_eval_a_tiny_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    ok(
+    let err = ok(
         d,
         &[
             "train",
@@ -42,6 +42,9 @@ fn train_then_eval_a_tiny_run() {
         "reward/rot",
         "eval/sim",
         "eval/eta",
+        "target/sim",
+        "target/eta",
+        "target/met",
     ] {
         assert!(header.split(',').any(|c| c == col), "{col} in {header}");
     }
@@ -49,6 +52,22 @@ fn train_then_eval_a_tiny_run() {
         csv.lines().count(),
         3,
         "a header and one row per update (1440 = 2 x 8 x 90)"
+    );
+    // the target check runs every 5 iterations and on the last: not on the first of two
+    let target_sim = header.split(',').position(|c| c == "target/sim").unwrap();
+    let cell = |row: usize| -> f64 {
+        let line = csv.lines().nth(row).unwrap();
+        line.split(',').nth(target_sim).unwrap().parse().unwrap()
+    };
+    assert!(cell(1).is_nan(), "no check on iteration 1");
+    assert!(
+        (0.0..=1.0).contains(&cell(2)),
+        "checked on the last iteration"
+    );
+    assert!(
+        err.contains("target (sphere λ 0.75, no placement noise: Sim ≥ 86%, η ≤ 1.5%)")
+            && (err.contains("first met at step") || err.contains("not met; the last check")),
+        "{err}"
     );
     let out = crate::vgrasp(
         d,
@@ -431,5 +450,21 @@ fn the_bundled_policy_reproduces_docs_results() {
                 "{table}/{case} {k}: eval {g}, docs {w}"
             );
         }
+    }
+}
+
+#[test]
+fn a_bad_target_check_is_refused_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (toml, field) in [
+        ("[target]\nlambda = 0.0\n", "target.lambda"),
+        ("[target]\nsim = 1.5\n", "target.sim"),
+        ("[target]\nshape = \"sphere\"\n", "shape"),
+    ] {
+        std::fs::write(d.join("bad.toml"), toml).unwrap();
+        let e = fails(d, &["train", "--config", "bad.toml", "--out", "run"]);
+        assert!(e.contains(field), "{field}: {e}");
+        assert!(!d.join("run").exists(), "nothing written for {field}");
     }
 }

@@ -38,6 +38,73 @@ pub struct RunConfig {
     pub env: EnvConfig,
     /// The learner.
     pub ppo: PpoConfig,
+    /// The target check during training.
+    pub target: TargetConfig,
+}
+
+/// The target check during training (`[target]` in a run config): every `every` PPO iterations
+/// the deterministic policy plays one episode of `object` at `lambda` with no placement noise
+/// (the paper's evaluation), and metrics.csv gets `target/sim`, `target/eta` and `target/met`
+/// (not a number between checks). The first check that meets both thresholds gives the time to
+/// target, printed at the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct TargetConfig {
+    /// PPO iterations between checks (the last iteration is always checked); 0 turns the check
+    /// off. Default 5.
+    pub every: u64,
+    /// Object. Default `sphere`.
+    pub object: ObjectKind,
+    /// Size factor. Default 0.75.
+    pub lambda: f64,
+    /// Sim to reach, a fraction. Default 0.86 (the sphere target).
+    pub sim: f64,
+    /// η to stay at or below, a fraction. Default 0.015 (the sphere target).
+    pub eta: f64,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        TargetConfig {
+            every: 5,
+            object: ObjectKind::Sphere,
+            lambda: 0.75,
+            sim: 0.86,
+            eta: 0.015,
+        }
+    }
+}
+
+impl TargetConfig {
+    /// Checks the fields, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            bail!("target.lambda: must be > 0, got {}", self.lambda);
+        }
+        if !(0.0..=1.0).contains(&self.sim) {
+            bail!("target.sim: must be a fraction in [0, 1], got {}", self.sim);
+        }
+        if !(self.eta.is_finite() && self.eta >= 0.0) {
+            bail!("target.eta: must be >= 0, got {}", self.eta);
+        }
+        Ok(())
+    }
+
+    /// `Sim ≥ sim` and `η ≤ eta`.
+    pub fn met(&self, sim: f64, eta: f64) -> bool {
+        sim >= self.sim && eta <= self.eta
+    }
+
+    /// One line naming the case and the thresholds.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%",
+            self.object.name(),
+            self.lambda,
+            100.0 * self.sim,
+            100.0 * self.eta
+        )
+    }
 }
 
 impl Default for RunConfig {
@@ -53,6 +120,7 @@ impl Default for RunConfig {
                 total_timesteps: 1_000_000,
                 ..PpoConfig::default()
             },
+            target: TargetConfig::default(),
         }
     }
 }
@@ -241,6 +309,7 @@ fn resolve(args: &TrainArgs) -> Result<RunConfig> {
     cfg.ppo
         .validate()
         .map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
+    cfg.target.validate()?;
     if cfg.agents == 0 {
         bail!("agents: must be at least 1");
     }
@@ -364,6 +433,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         if let Some(s) = args.steps {
             cfg.ppo.total_timesteps = s;
         }
+        cfg.target.validate()?;
         cfg
     } else {
         resolve(args)?
@@ -423,6 +493,20 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
     let first_step = ppo.global_step();
     let mut interrupted = false;
+    let target = &cfg.target;
+    let target_case = EvalCase {
+        env: &cfg.env,
+        hand: &cfg.hand,
+        reference: &reference,
+        kind: target.object,
+        lambda: target.lambda,
+        jitter: 0.0,
+        episodes: 1,
+        seed: cfg.seed,
+    };
+    // (step, this session's seconds) of the first check that met the target; the last check
+    let mut reached: Option<(u64, f64)> = None;
+    let mut last_check: Option<(f64, f64)> = None;
     while !ppo.is_finished() {
         let mut m = ppo.iterate(&mut env)?;
         let eps = std::mem::take(&mut env.finished);
@@ -432,6 +516,25 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             "charts/blowups",
             eps.iter().filter(|e| e.blew_up).count() as f64,
         );
+        let check = target.every > 0 && (ppo.iteration() % target.every == 0 || ppo.is_finished());
+        let (t_sim, t_eta, t_met) = if check {
+            let driver = crate::episode::Driver::Policy {
+                policy: ppo.policy(),
+                max_vel: cfg.env.max_joint_velocity,
+            };
+            let (s, _) = evaluate(&target_case, &driver, "target", false)?;
+            let met = target.met(s.sim, s.eta);
+            last_check = Some((s.sim, s.eta));
+            if met && reached.is_none() {
+                reached = Some((ppo.global_step(), start.elapsed().as_secs_f64()));
+            }
+            (s.sim, s.eta, f64::from(u8::from(met)))
+        } else {
+            (f64::NAN, f64::NAN, f64::NAN)
+        };
+        m.push("target/sim", t_sim);
+        m.push("target/eta", t_eta);
+        m.push("target/met", t_met);
         if !header_written {
             let names: Vec<&str> = m.iter().map(|(k, _)| k).collect();
             writeln!(csv, "{}", names.join(","))?;
@@ -441,8 +544,16 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         writeln!(csv, "{}", vals.join(","))?;
         csv.flush()?;
         bar.set_position(ppo.global_step());
+        let target_msg = last_check.map_or(String::new(), |(s, e)| {
+            format!(
+                " | target Sim {:.1}% eta {:.2}%{}",
+                100.0 * s,
+                100.0 * e,
+                if reached.is_some() { " (met)" } else { "" }
+            )
+        });
         bar.set_message(format!(
-            "SPS {:.0} return {:.2} Sim {:.1}% eta {:.1}%",
+            "SPS {:.0} return {:.2} Sim {:.1}% eta {:.1}%{target_msg}",
             m.get("charts/SPS").unwrap_or(f64::NAN),
             m.get("charts/episodic_return").unwrap_or(f64::NAN),
             100.0 * m.get("eval/sim").unwrap_or(f64::NAN),
@@ -522,6 +633,19 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             start.elapsed().as_secs_f64(),
             args.out.display()
         );
+        match (reached, last_check) {
+            (Some((step, secs)), _) => eprintln!(
+                "target ({}) first met at step {step}, {secs:.1} s into this session's training",
+                target.describe()
+            ),
+            (None, Some((sim, eta))) => eprintln!(
+                "target ({}) not met; the last check gave Sim {:.2}%, η {:.2}%",
+                target.describe(),
+                100.0 * sim,
+                100.0 * eta
+            ),
+            (None, None) => {}
+        }
     }
     Ok(())
 }
