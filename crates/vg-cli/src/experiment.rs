@@ -86,6 +86,9 @@ pub(crate) struct Row {
     pub(crate) target_sim: Option<f64>,
     pub(crate) target_eta: Option<f64>,
     pub(crate) ours: EvalSummary,
+    /// The same policy with no placement noise (the paper's setting), one episode: every
+    /// episode would be the same. `None` when the evaluation has no noise anyway.
+    pub(crate) no_noise: Option<EvalSummary>,
     pub(crate) baseline: Option<EvalSummary>,
 }
 
@@ -172,21 +175,30 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     };
     let ours_label = ours.path.display().to_string();
 
-    let eval_jittered = |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter| {
-        let case = EvalCase {
-            env: &lp.config.env,
-            hand,
-            reference: &reference,
-            kind,
-            lambda,
-            jitter,
-            episodes: args.episodes,
-            seed: 1000,
+    let eval_jittered =
+        |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter, episodes| {
+            let case = EvalCase {
+                env: &lp.config.env,
+                hand,
+                reference: &reference,
+                kind,
+                lambda,
+                jitter,
+                episodes,
+                seed: 1000,
+            };
+            evaluate(&case, &lp.driver(), label, false).map(|(s, _)| s)
         };
-        evaluate(&case, &lp.driver(), label, false).map(|(s, _)| s)
-    };
+    // the noisy evaluation, and the paper's setting (the object exactly where the reference
+    // grasp closes) when they differ
     let eval_with = |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str| {
-        eval_jittered(lp, label, kind, lambda, hand, args.jitter)
+        let noisy = eval_jittered(lp, label, kind, lambda, hand, args.jitter, args.episodes)?;
+        let exact = if args.jitter > 0.0 {
+            Some(eval_jittered(lp, label, kind, lambda, hand, 0.0, 1)?)
+        } else {
+            None
+        };
+        Ok::<_, anyhow::Error>((noisy, exact))
     };
     let baseline = |kind, lambda, hand: &str| {
         let mut env = ours.config.env.clone();
@@ -206,7 +218,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let row = |case: &str,
                paper: Option<(f64, f64)>,
                target: Option<(f64, f64)>,
-               ours: EvalSummary,
+               (ours, no_noise): (EvalSummary, Option<EvalSummary>),
                base: Option<EvalSummary>| Row {
         case: case.to_string(),
         paper_sim: paper.map(|p| p.0),
@@ -214,6 +226,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         target_sim: target.map(|t| t.0),
         target_eta: target.map(|t| t.1),
         ours,
+        no_noise,
         baseline: base,
     };
     let sphere = ObjectKind::Sphere;
@@ -234,19 +247,6 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         let s = eval_with(&lp, &lp.path.display().to_string(), sphere, 0.75, "normal")?;
         let target = (mode == "ours").then_some((0.86, 0.015));
         ablation.push(row(mode, paper, target, s, None));
-        if mode == "ours" && args.jitter > 0.0 {
-            // the paper's setting: the object exactly where the reference grasp closes (every
-            // episode the same)
-            let s = eval_jittered(
-                &lp,
-                &lp.path.display().to_string(),
-                sphere,
-                0.75,
-                "normal",
-                0.0,
-            )?;
-            ablation.push(row("ours, no placement noise", paper, target, s, None));
-        }
     }
     if !runs.is_empty() {
         plot_curves(
@@ -359,11 +359,11 @@ fn opt_pct(v: Option<f64>) -> String {
     v.map_or_else(|| "–".into(), pct)
 }
 
-fn met(r: &Row) -> &'static str {
+fn met(r: &Row, e: &EvalSummary) -> &'static str {
     match (r.target_sim, r.target_eta) {
-        (Some(s), Some(e)) => {
-            let sim_ok = r.ours.sim >= s;
-            let eta_ok = r.ours.eta <= e;
+        (Some(s), Some(t)) => {
+            let sim_ok = e.sim >= s;
+            let eta_ok = e.eta <= t;
             match (sim_ok, eta_ok) {
                 (true, true) => "both",
                 (true, false) => "Sim only",
@@ -377,9 +377,9 @@ fn met(r: &Row) -> &'static str {
 
 fn table(out: &mut String, rows: &[Row], with_paper: bool) {
     if with_paper {
-        out.push_str("| case | Sim (ours) | η (ours) | Sim (paper) | η (paper) | target met | all tips touch | hold | Sim / η without learning |\n|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| case | Sim (ours) | η (ours) | Sim (paper) | η (paper) | target met | Sim / η, no placement noise | target met, no noise | all tips touch | hold | Sim / η without learning |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     } else {
-        out.push_str("| case | Sim (ours) | η (ours) | all tips touch | hold | penetration (mm) | Sim / η without learning |\n|---|---|---|---|---|---|---|\n");
+        out.push_str("| case | Sim (ours) | η (ours) | Sim / η, no placement noise | all tips touch | hold | penetration (mm) | Sim / η without learning |\n|---|---|---|---|---|---|---|---|\n");
     }
     for r in rows {
         let s = &r.ours;
@@ -387,23 +387,28 @@ fn table(out: &mut String, rows: &[Row], with_paper: bool) {
             || "–".into(),
             |b| format!("{} / {}", pct(b.sim), pct(b.eta)),
         );
+        let exact = r.no_noise.as_ref().map_or_else(
+            || "–".into(),
+            |e| format!("{} / {}", pct(e.sim), pct(e.eta)),
+        );
+        let exact_met = r.no_noise.as_ref().map_or("", |e| met(r, e));
         let sim = format!("{} ± {:.1}", pct(s.sim), 100.0 * s.sim_std);
         let eta = format!("{} ± {:.1}", pct(s.eta), 100.0 * s.eta_std);
         if with_paper {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {} | {} | {} | {:.0}% | {:.0}% | {base} |",
+                "| {} | {sim} | {eta} | {} | {} | {} | {exact} | {exact_met} | {:.0}% | {:.0}% | {base} |",
                 r.case,
                 opt_pct(r.paper_sim),
                 opt_pct(r.paper_eta),
-                met(r),
+                met(r, s),
                 100.0 * s.all_tips_rate,
                 100.0 * s.hold_success,
             );
         } else {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {:.0}% | {:.0}% | {:.2} | {base} |",
+                "| {} | {sim} | {eta} | {exact} | {:.0}% | {:.0}% | {:.2} | {base} |",
                 r.case,
                 100.0 * s.all_tips_rate,
                 100.0 * s.hold_success,
@@ -430,7 +435,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
     );
     let _ = write!(
         o,
-        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random (the policy does not observe the offset; the *no placement noise* row shows the paper's setting). *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
+        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random (the policy does not observe the offset). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
         1e3 * r.jitter
     );
     if !r.ablation.is_empty() {

@@ -154,6 +154,7 @@ fn sweep(a: &SweepArgs) -> Result<()> {
             target_sim: None,
             target_eta: None,
             ours,
+            no_noise: None,
             baseline: Some(base),
         })
     };
