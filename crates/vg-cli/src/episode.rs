@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
-use vg_env::{ACT_DIM, EpisodeInfo, GraspEnv, HoldResult, OBS_DIM, SceneState, StepInfo};
+use vg_env::{ACT_DIM, EpisodeInfo, GraspEnv, HoldResult, SceneState, StepInfo};
 use vg_ppo::Policy;
 
 use crate::fsutil::read_toml;
@@ -103,7 +103,7 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
     if !path.is_file() {
         bail!("{}: no such policy file", path.display());
     }
-    let policy = Policy::load_for(&path, OBS_DIM, ACT_DIM)
+    let policy = Policy::load_for(&path, config.env.obs_dim(), ACT_DIM)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(LoadedPolicy {
         policy,
@@ -120,7 +120,7 @@ pub fn run_episode(
     seed: u64,
     record: bool,
 ) -> Result<EpisodeRun> {
-    let mut obs = *env.reset(Some(seed));
+    let mut obs = env.reset(Some(seed)).to_vec();
     let mut frames = Vec::new();
     let mut steps = Vec::new();
     if record {
@@ -141,7 +141,7 @@ pub fn run_episode(
             Driver::Zero => [0.0; ACT_DIM],
         };
         let s = env.step(&act)?;
-        obs = *s.obs;
+        obs.copy_from_slice(s.obs);
         let (done, info) = (s.terminated || s.truncated, *s.info);
         if record {
             steps.push(info);

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 use vg_env::reward::REWARD_TERM_NAMES;
-use vg_env::{ACT_DIM, EnvConfig, EnvPool, EpisodeInfo, GraspEnv, OBS_DIM, ObjectKind, RewardMode};
+use vg_env::{ACT_DIM, EnvConfig, EnvPool, EpisodeInfo, GraspEnv, ObjectKind, RewardMode};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
 use vg_hand::{HandSpec, Morphology};
@@ -195,7 +195,7 @@ impl VecEnv for PoolEnv {
         self.pool.len()
     }
     fn obs_dim(&self) -> usize {
-        OBS_DIM
+        self.pool.obs_dim()
     }
     fn action_dim(&self) -> usize {
         ACT_DIM
@@ -588,7 +588,8 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     }
     ppo.save(args.out.join("policy.json"))?;
     if let Some(path) = &args.record {
-        let policy = vg_ppo::Policy::load_for(args.out.join("policy.json"), OBS_DIM, ACT_DIM)?;
+        let policy =
+            vg_ppo::Policy::load_for(args.out.join("policy.json"), cfg.env.obs_dim(), ACT_DIM)?;
         let driver = crate::episode::Driver::Policy {
             policy: &policy,
             max_vel: cfg.env.max_joint_velocity,

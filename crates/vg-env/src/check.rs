@@ -2,19 +2,19 @@
 //! `env_checker`. Embedders run it on their configuration before training.
 
 use crate::EnvError;
-use crate::env::{ACT_DIM, GraspEnv, OBS_DIM};
+use crate::env::{ACT_DIM, GraspEnv};
 
 fn fail(msg: String) -> EnvError {
     EnvError::Check(msg)
 }
 
-/// Checks that `env` keeps the contract: seeded resets repeat, observations have 199 finite
-/// values with the phase running from 0 to 1, rewards are finite, an episode ends exactly once,
+/// Checks that `env` keeps the contract: seeded resets repeat, observations have
+/// [`GraspEnv::obs_dim`] finite values (199, the paper's) with the phase running from 0 to 1, rewards are finite, an episode ends exactly once,
 /// by truncation at [`GraspEnv::episode_steps`] unless the object is lost, with its summary on
 /// the last step only, and a NaN action or a step after the end is an error.
 pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
-    let first = *env.reset(Some(seed));
-    let again = *env.reset(Some(seed));
+    let first = env.reset(Some(seed)).to_vec();
+    let again = env.reset(Some(seed)).to_vec();
     if first
         .iter()
         .zip(&again)
@@ -24,10 +24,11 @@ pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
             "reset(Some(seed)) twice gave different observations".into(),
         ));
     }
-    if first.len() != OBS_DIM || first.iter().any(|v| !v.is_finite()) {
-        return Err(fail(
-            "the reset observation is not 199 finite values".into(),
-        ));
+    let od = env.obs_dim();
+    if first.len() != od || first.iter().any(|v| !v.is_finite()) {
+        return Err(fail(format!(
+            "the reset observation is not {od} finite values"
+        )));
     }
     if first[195] != 0.0 {
         return Err(fail(format!(
@@ -44,7 +45,7 @@ pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
     let mut phase = 0.0f32;
     for t in 1..=steps {
         let s = env.step(&[0.0; ACT_DIM])?;
-        if s.obs.iter().any(|v| !v.is_finite()) || !s.reward.is_finite() {
+        if s.obs.len() != od || s.obs.iter().any(|v| !v.is_finite()) || !s.reward.is_finite() {
             return Err(fail(format!(
                 "step {t}: a non-finite observation or reward"
             )));

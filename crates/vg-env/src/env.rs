@@ -22,6 +22,10 @@
 //! | 197 | `d^p`: Σ over tips of the tip-surface to object-surface distance, m (Eq. 5) |
 //! | 198 | `d^c`: distance from the fingertip centroid to the object's centre of mass, m (Eq. 6) |
 //!
+//! With `observe-object = true` (not the paper's; default off) three more values follow:
+//! | 199..202 | the object's centre of mass minus the fingertip centroid, palm frame, m (the
+//! direction of `d^c`, which the paper's observation lacks) |
+//!
 //! # Action
 //! 20 joint-velocity targets, rad/s, in [`vg_filter::JOINT_NAMES`] order, clipped to
 //! `±max-joint-velocity` (default 4 rad/s). A NaN action is an error.
@@ -52,6 +56,9 @@ use crate::reward::{RewardConfig, RewardInputs, RewardTerms};
 
 /// Observation length (Eq. 4).
 pub const OBS_DIM: usize = 199;
+/// Observation length with `observe-object`: Eq. 4 and the object's offset from the fingertip
+/// centroid.
+pub const OBS_DIM_OBJECT: usize = OBS_DIM + 3;
 /// Action length: one velocity target per joint.
 pub const ACT_DIM: usize = NUM_JOINTS;
 
@@ -132,6 +139,9 @@ pub struct EnvConfig {
     pub residual_gain: f64,
     /// A fingertip touches the object when its surface is within this distance, m. Default 0.002.
     pub contact_tolerance: f64,
+    /// Append the object's offset from the fingertip centroid (3 values, palm frame) to the
+    /// observation: [`OBS_DIM_OBJECT`] values instead of the paper's [`OBS_DIM`]. Default false.
+    pub observe_object: bool,
     /// The object is lost beyond this distance from the palm centre, m. Default 0.3.
     pub lost_distance: f64,
     /// Sim (Eq. 18) match threshold on the L2 norm of joint-angle differences, radians.
@@ -161,6 +171,7 @@ impl Default for EnvConfig {
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
             contact_tolerance: 0.002,
+            observe_object: false,
             lost_distance: 0.3,
             sim_d_min: 0.5,
             object: ObjectConfig::default(),
@@ -213,6 +224,15 @@ impl EnvConfig {
         self.object.validate()?;
         self.reward.validate()?;
         Ok(())
+    }
+
+    /// The observation's length: [`OBS_DIM`], or [`OBS_DIM_OBJECT`] with `observe-object`.
+    pub fn obs_dim(&self) -> usize {
+        if self.observe_object {
+            OBS_DIM_OBJECT
+        } else {
+            OBS_DIM
+        }
     }
 
     /// Physics time step, s: `1 / (control-hz · substeps)`.
@@ -279,8 +299,9 @@ pub struct EpisodeInfo {
 /// The result of [`GraspEnv::step`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step<'a> {
-    /// The observation after the step (the final one when the episode ended).
-    pub obs: &'a [f32; OBS_DIM],
+    /// The observation after the step (the final one when the episode ended), `obs_dim()`
+    /// values.
+    pub obs: &'a [f32],
     /// The reward.
     pub reward: f64,
     /// The task ended (object lost).
@@ -394,7 +415,8 @@ pub struct GraspEnv {
     t: usize,
     /// The last step's action, for the hold test's `keep-control` grip.
     last_action: [f64; ACT_DIM],
-    obs: [f32; OBS_DIM],
+    /// Room for the longest observation; the first `cfg.obs_dim()` are in use.
+    obs: [f32; OBS_DIM_OBJECT],
     info: StepInfo,
     // episode accumulators
     ret: f64,
@@ -430,7 +452,7 @@ impl GraspEnv {
             scene: None,
             t: 0,
             last_action: [0.0; ACT_DIM],
-            obs: [0.0; OBS_DIM],
+            obs: [0.0; OBS_DIM_OBJECT],
             info: StepInfo::default(),
             ret: 0.0,
             sim_angles: Vec::with_capacity(n),
@@ -470,7 +492,7 @@ impl GraspEnv {
     }
 
     /// Starts an episode. `Some(seed)` re-seeds the environment's generator; `None` continues it.
-    pub fn reset(&mut self, seed: Option<u64>) -> &[f32; OBS_DIM] {
+    pub fn reset(&mut self, seed: Option<u64>) -> &[f32] {
         if let Some(s) = seed {
             self.rng = rand_pcg::Pcg64Mcg::seed_from_u64(s);
         }
@@ -504,7 +526,7 @@ impl GraspEnv {
             ..StepInfo::default()
         };
         self.write_obs(&measured);
-        &self.obs
+        &self.obs[..self.cfg.obs_dim()]
     }
 
     fn object_size(&self) -> f64 {
@@ -651,7 +673,7 @@ impl GraspEnv {
         }
         self.write_obs(&m);
         Ok(Step {
-            obs: &self.obs,
+            obs: &self.obs[..self.cfg.obs_dim()],
             reward,
             terminated,
             truncated,
@@ -729,6 +751,7 @@ impl GraspEnv {
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
             tip_contact,
             centroid_dist: (centroid - com).norm(),
+            centroid_offset: com - centroid,
             object_distance: com.coords.norm(),
             penetration,
             limit_violation,
@@ -751,6 +774,15 @@ impl GraspEnv {
         o[196] = self.lambda as f32;
         o[197] = m.tip_dist.iter().map(|d| d.max(0.0)).sum::<f64>() as f32;
         o[198] = m.centroid_dist as f32;
+        if self.cfg.observe_object {
+            let d = m.centroid_offset;
+            o[199..202].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+        }
+    }
+
+    /// The observation's length (see the module docs).
+    pub fn obs_dim(&self) -> usize {
+        self.cfg.obs_dim()
     }
 
     /// The hold test of a finished episode: the motors hold the final pose (as `hold-grip`
@@ -877,6 +909,8 @@ struct Measured {
     tip_dist: [f64; 5],
     tip_contact: [bool; 5],
     centroid_dist: f64,
+    /// The object's centre of mass minus the fingertip centroid, palm frame.
+    centroid_offset: Vector3<f64>,
     object_distance: f64,
     penetration: f64,
     limit_violation: f64,

@@ -13,7 +13,7 @@ use vg_filter::Motion;
 use vg_hand::HandSpec;
 
 use crate::EnvError;
-use crate::env::{ACT_DIM, EnvConfig, GraspEnv, OBS_DIM, StepInfo};
+use crate::env::{ACT_DIM, EnvConfig, GraspEnv, StepInfo};
 
 /// What happens when an episode ends inside [`EnvPool::step`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -38,7 +38,8 @@ pub struct EnvPool {
     envs: Vec<GraspEnv>,
     threads: rayon::ThreadPool,
     mode: AutoresetMode,
-    /// Observations, `N × OBS_DIM`.
+    obs_dim: usize,
+    /// Observations, `N × obs_dim()`.
     pub obs: Vec<f32>,
     /// Last observation of the episode that ended at this step (rows of other envs are stale).
     pub final_obs: Vec<f32>,
@@ -71,12 +72,14 @@ impl EnvPool {
             .num_threads(threads)
             .build()
             .map_err(|e| EnvError::Config(format!("threads: {e}")))?;
+        let od = cfg.obs_dim();
         Ok(EnvPool {
             envs,
             threads,
             mode: AutoresetMode::SameStep,
-            obs: vec![0.0; n * OBS_DIM],
-            final_obs: vec![0.0; n * OBS_DIM],
+            obs_dim: od,
+            obs: vec![0.0; n * od],
+            final_obs: vec![0.0; n * od],
             rewards: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
@@ -95,6 +98,12 @@ impl EnvPool {
         self.envs.len()
     }
 
+    /// Values per observation ([`crate::OBS_DIM`], or [`crate::OBS_DIM_OBJECT`] with
+    /// `observe-object`).
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
     /// Always false: a pool has at least one environment.
     pub fn is_empty(&self) -> bool {
         self.envs.is_empty()
@@ -107,10 +116,10 @@ impl EnvPool {
 
     /// Resets every environment; `Some(seed)` seeds environment `i` with [`env_seed`]`(seed, i)`.
     pub fn reset(&mut self, seed: Option<u64>) -> &[f32] {
-        let (envs, obs) = (&mut self.envs, &mut self.obs);
+        let (envs, obs, od) = (&mut self.envs, &mut self.obs, self.obs_dim);
         self.threads.install(|| {
             envs.par_iter_mut()
-                .zip(obs.par_chunks_mut(OBS_DIM))
+                .zip(obs.par_chunks_mut(od))
                 .enumerate()
                 .for_each(|(i, (env, o))| {
                     o.copy_from_slice(env.reset(seed.map(|s| env_seed(s, i))));
@@ -122,7 +131,8 @@ impl EnvPool {
     /// Resets environment `i` alone (for [`AutoresetMode::Disabled`]).
     pub fn reset_env(&mut self, i: usize, seed: Option<u64>) {
         let o = self.envs[i].reset(seed);
-        self.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(o);
+        let od = self.obs_dim;
+        self.obs[i * od..(i + 1) * od].copy_from_slice(o);
     }
 
     /// Steps every environment with `actions` (`N × 20`, rad/s). A NaN action or a wrong length
@@ -142,7 +152,7 @@ impl EnvPool {
                 joint: k % ACT_DIM,
             });
         }
-        let mode = self.mode;
+        let (mode, od) = (self.mode, self.obs_dim);
         let (envs, obs, fin, rew, term, trunc, infos) = (
             &mut self.envs,
             &mut self.obs,
@@ -154,8 +164,8 @@ impl EnvPool {
         );
         self.threads.install(|| {
             envs.par_iter_mut()
-                .zip(obs.par_chunks_mut(OBS_DIM))
-                .zip(fin.par_chunks_mut(OBS_DIM))
+                .zip(obs.par_chunks_mut(od))
+                .zip(fin.par_chunks_mut(od))
                 .zip(actions.par_chunks(ACT_DIM))
                 .zip(
                     rew.par_iter_mut()

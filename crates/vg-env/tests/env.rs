@@ -24,7 +24,8 @@ fn an_episode_has_the_documented_shape() {
     let reference = reference();
     let mut env = GraspEnv::new(EnvConfig::default(), HandSpec::default(), &reference).unwrap();
     assert_eq!(env.episode_steps(), 59);
-    let obs = *env.reset(Some(3));
+    let obs = env.reset(Some(3)).to_vec();
+    assert_eq!(obs.len(), OBS_DIM);
     assert!(obs.iter().all(|v| v.is_finite()));
     assert_eq!(obs[195], 0.0, "phase starts at 0");
     let lambda = obs[196];
@@ -414,6 +415,52 @@ fn the_sphere_reference_closes_all_five_tips_onto_the_centre() {
             100.0 * eta
         );
     }
+}
+
+#[test]
+fn observe_object_appends_the_offset_of_the_object_from_the_tip_centroid() {
+    let mut cfg = EnvConfig {
+        observe_object: true,
+        ..EnvConfig::default()
+    };
+    cfg.object.position_noise = 0.005;
+    let mut env = GraspEnv::new(cfg.clone(), HandSpec::default(), &reference()).unwrap();
+    assert_eq!(env.obs_dim(), vg_env::OBS_DIM_OBJECT);
+    check_env(&mut env, 4).unwrap();
+    let mut plain = GraspEnv::new(
+        EnvConfig {
+            observe_object: false,
+            ..cfg.clone()
+        },
+        HandSpec::default(),
+        &reference(),
+    )
+    .unwrap();
+    let a = env.reset(Some(2)).to_vec();
+    let b = plain.reset(Some(2)).to_vec();
+    assert_eq!(
+        &a[..OBS_DIM],
+        &b[..],
+        "the paper's 199 values come first, unchanged"
+    );
+    for _ in 0..20 {
+        let a = env.step(&[0.5; ACT_DIM]).unwrap().obs.to_vec();
+        let s = env.scene_state().unwrap();
+        let inv = s.palm.inverse();
+        let want = inv * s.object_com() - inv * s.tip_centroid;
+        for k in 0..3 {
+            assert!((f64::from(a[OBS_DIM + k]) - want[k]).abs() < 1e-6, "{k}");
+        }
+        // its length is d^c
+        let norm = a[OBS_DIM..].iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - a[198]).abs() < 1e-6);
+    }
+    let mut pool = EnvPool::new(3, 1, &cfg, &HandSpec::default(), &reference()).unwrap();
+    assert_eq!(pool.obs_dim(), vg_env::OBS_DIM_OBJECT);
+    pool.reset(Some(1));
+    pool.step(&[0.0; 3 * ACT_DIM]).unwrap();
+    assert_eq!(pool.obs.len(), 3 * vg_env::OBS_DIM_OBJECT);
+    assert!(pool.obs.iter().all(|v| v.is_finite()));
 }
 
 /// The reference played by the `residual` feedforward alone (zero actions) onto a cylinder of
