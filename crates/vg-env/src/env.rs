@@ -22,9 +22,12 @@
 //! | 197 | `d^p`: Σ over tips of the tip-surface to object-surface distance, m (Eq. 5) |
 //! | 198 | `d^c`: distance from the fingertip centroid to the object's centre of mass, m (Eq. 6) |
 //!
-//! With `observe-object = true` (not the paper's; default off) three more values follow:
-//! | 199..202 | the object's centre of mass minus the fingertip centroid, palm frame, m (the
-//! direction of `d^c`, which the paper's observation lacks) |
+//! With `observe-object = true` (not the paper's; default off) three more values follow, the
+//! direction of `d^c` that the paper's observation lacks:
+//!
+//! | range | what |
+//! |---|---|
+//! | 199..202 | the object's centre of mass minus the fingertip centroid, palm frame, m |
 //!
 //! # Action
 //! 20 joint-velocity targets, rad/s, in [`vg_filter::JOINT_NAMES`] order, clipped to

@@ -187,10 +187,34 @@ impl ObjectConfig {
     /// Half of a `kind`'s extent along the palmar normal for a size `size` (m).
     pub fn half_height(&self, kind: ObjectKind, size: f64) -> f64 {
         let h = self.half_extents(kind, size);
-        (self.rotation(kind) * Vector3::new(0.0, 0.0, 1.0))
-            .iter()
-            .zip(h)
-            .map(|(a, h)| a.abs() * h)
-            .fold(0.0, f64::max)
+        // the palmar normal in the shape's own frame
+        let n = self.rotation(kind).inverse() * Vector3::z();
+        match kind {
+            ObjectKind::Sphere => h[0],
+            ObjectKind::Cube => n.x.abs() * h[0] + n.y.abs() * h[1] + n.z.abs() * h[2],
+            ObjectKind::Cylinder => n.y.abs() * h[1] + n.x.hypot(n.z) * h[0],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_heights_follow_the_cylinder_axis() {
+        let mut o = ObjectConfig {
+            cylinder_length: 2.0,
+            ..ObjectConfig::default()
+        };
+        let size = 0.1;
+        assert!((o.half_height(ObjectKind::Sphere, size) - 0.05).abs() < 1e-12);
+        assert!((o.half_height(ObjectKind::Cube, size) - 0.05).abs() < 1e-12);
+        // lying across or along the palm: the radius; standing on it: half the length
+        for (axis, want) in [(PalmAxis::X, 0.05), (PalmAxis::Y, 0.05), (PalmAxis::Z, 0.1)] {
+            o.cylinder_axis = axis;
+            let got = o.half_height(ObjectKind::Cylinder, size);
+            assert!((got - want).abs() < 1e-12, "{axis:?}: {got}");
+        }
     }
 }
