@@ -468,3 +468,28 @@ fn a_bad_target_check_is_refused_before_training() {
         assert!(!d.join("run").exists(), "nothing written for {field}");
     }
 }
+
+#[test]
+fn train_samples_every_object_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let e = fails(d, &["train", "--object", "sphere,torus", "--out", "bad"]);
+    assert!(e.contains("unknown object \"torus\""), "{e}");
+    assert!(!d.join("bad").exists());
+    ok(
+        d,
+        &[
+            "train",
+            "--object",
+            "sphere,cube",
+            "--steps",
+            "720",
+            "--agents",
+            "8",
+            "--out",
+            "run",
+        ],
+    );
+    let cfg = std::fs::read_to_string(d.join("run/config.toml")).unwrap();
+    assert!(cfg.contains("kinds = [\"sphere\", \"cube\"]"), "{cfg}");
+}

@@ -243,9 +243,10 @@ pub struct TrainArgs {
     /// Reference motion (default: the bundled sphere grasp).
     #[arg(long)]
     pub reference: Option<PathBuf>,
-    /// Object: sphere, cube or cylinder.
-    #[arg(long)]
-    pub object: Option<String>,
+    /// Object: sphere, cube or cylinder; several, comma-separated, are sampled uniformly at
+    /// each reset.
+    #[arg(long, value_delimiter = ',')]
+    pub object: Option<Vec<String>>,
     /// Size-factor range sampled at reset, `min,max`.
     #[arg(long, value_delimiter = ',', num_args = 2)]
     pub lambda_range: Option<Vec<f64>>,
@@ -285,7 +286,10 @@ fn resolve(args: &TrainArgs) -> Result<RunConfig> {
     let path = args.config.clone().unwrap_or_else(|| asset(DEFAULT_CONFIG));
     let mut cfg = read_toml::<RunConfig>(&path)?;
     if let Some(o) = &args.object {
-        cfg.env.object.kinds = vec![o.parse::<ObjectKind>()?];
+        cfg.env.object.kinds = o
+            .iter()
+            .map(|k| k.parse::<ObjectKind>())
+            .collect::<Result<_, _>>()?;
     }
     if let Some(r) = &args.lambda_range {
         cfg.env.object.lambda_range = [r[0], r[1]];
