@@ -493,3 +493,37 @@ fn train_samples_every_object_given() {
     let cfg = std::fs::read_to_string(d.join("run/config.toml")).unwrap();
     assert!(cfg.contains("kinds = [\"sphere\", \"cube\"]"), "{cfg}");
 }
+
+#[test]
+fn resuming_a_run_with_older_metrics_columns_keeps_its_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        d,
+        &["train", "--steps", "720", "--agents", "8", "--out", "run"],
+    );
+    // a run from an older vgrasp: no target/* columns in its metrics.csv
+    let csv_path = d.join("run/metrics.csv");
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].starts_with("target/"))
+        .collect();
+    assert!(keep.len() < header.len(), "the run logs target/* columns");
+    let old: String = csv
+        .lines()
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| v[i]).collect::<Vec<_>>().join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(&csv_path, old).unwrap();
+    ok(d, &["train", "--out", "run", "--resume", "--steps", "1440"]);
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    assert_eq!(csv.lines().count(), 3, "the header and two updates");
+    for l in csv.lines() {
+        assert_eq!(l.split(',').count(), keep.len(), "{l}");
+    }
+    assert!(d.join("run/policy.json").is_file());
+    assert!(d.join("run/curves.png").is_file());
+}

@@ -87,7 +87,8 @@ pub(crate) struct Row {
     pub(crate) target_eta: Option<f64>,
     pub(crate) ours: EvalSummary,
     /// The same policy with no placement noise (the paper's setting), one episode: every
-    /// episode would be the same. `None` when the evaluation has no noise anyway.
+    /// episode would be the same. `None` when not evaluated (the evaluation has no noise
+    /// anyway, or the caller did not ask for it).
     pub(crate) no_noise: Option<EvalSummary>,
     pub(crate) baseline: Option<EvalSummary>,
 }
@@ -100,6 +101,8 @@ struct Report {
     steps_per_run: Option<u64>,
     /// The evaluation episodes' object placement noise, m.
     jitter: f64,
+    /// The `ours` policy observes the object's offset (`observe-object`).
+    observes_object: bool,
     train_seconds: Vec<(String, f64)>,
     ablation: Vec<Row>,
     shape: Vec<Row>,
@@ -313,6 +316,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         policy: ours_label,
         steps_per_run: args.steps,
         jitter: args.jitter,
+        observes_object: ours.config.env.observe_object,
         train_seconds,
         ablation,
         shape,
@@ -435,8 +439,13 @@ fn markdown(r: &Report, seconds: f64) -> String {
     );
     let _ = write!(
         o,
-        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random (the policy does not observe the offset). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
-        1e3 * r.jitter
+        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
+        1e3 * r.jitter,
+        if r.observes_object {
+            "the policy observes the offset: `observe-object`"
+        } else {
+            "the policy does not observe the offset"
+        }
     );
     if !r.ablation.is_empty() {
         o.push_str("## Ablation (Table 2, Fig. 9): sphere, λ = 0.75\n\n");

@@ -97,12 +97,14 @@ impl TargetConfig {
 
     /// One line naming the case and the thresholds.
     pub fn describe(&self) -> String {
+        // percentages rounded past float noise (0.07 prints 7, not 7.000000000000001)
+        let pct = |v: f64| (v * 1e8).round() / 1e6;
         format!(
             "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%",
             self.object.name(),
             self.lambda,
-            100.0 * self.sim,
-            100.0 * self.eta
+            pct(self.sim),
+            pct(self.eta)
         )
     }
 }
@@ -484,6 +486,13 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     bar.set_position(ppo.global_step());
     let csv_path = args.out.join("metrics.csv");
     let resuming_csv = args.resume && csv_path.is_file();
+    // a resumed run keeps its file's columns (a run from an older vgrasp may lack some that
+    // are logged now, or have some that are not: those get NaN)
+    let mut header: Option<Vec<String>> = if resuming_csv {
+        Some(read_metrics(&csv_path)?.0)
+    } else {
+        None
+    };
     let mut csv = std::fs::OpenOptions::new()
         .create(true)
         .append(resuming_csv)
@@ -491,7 +500,6 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         .truncate(!resuming_csv)
         .open(&csv_path)
         .with_context(|| format!("{}: cannot write", csv_path.display()))?;
-    let mut header_written = resuming_csv;
     install_ctrl_c();
     INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
     let start = Instant::now();
@@ -539,12 +547,18 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         m.push("target/sim", t_sim);
         m.push("target/eta", t_eta);
         m.push("target/met", t_met);
-        if !header_written {
-            let names: Vec<&str> = m.iter().map(|(k, _)| k).collect();
-            writeln!(csv, "{}", names.join(","))?;
-            header_written = true;
-        }
-        let vals: Vec<String> = m.iter().map(|(_, v)| format!("{v}")).collect();
+        let columns = match &header {
+            Some(h) => h,
+            None => {
+                let names: Vec<String> = m.iter().map(|(k, _)| k.to_string()).collect();
+                writeln!(csv, "{}", names.join(","))?;
+                header.insert(names)
+            }
+        };
+        let vals: Vec<String> = columns
+            .iter()
+            .map(|c| format!("{}", m.get(c).unwrap_or(f64::NAN)))
+            .collect();
         writeln!(csv, "{}", vals.join(","))?;
         csv.flush()?;
         bar.set_position(ppo.global_step());

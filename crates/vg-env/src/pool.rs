@@ -1,7 +1,7 @@
 //! [`EnvPool`]: `N` environments stepped in parallel with rayon over flat batched buffers.
 //!
-//! * Observations `N × 199` and actions `N × 20` are flat `f32` buffers, owned by the pool and
-//!   reused: a step allocates nothing.
+//! * Observations `N × obs_dim()` (199, or 202 with `observe-object`) and actions `N × 20`
+//!   are flat `f32` buffers, owned by the pool and reused: a step allocates nothing.
 //! * Autoreset ([`AutoresetMode::SameStep`]): an environment whose episode ended is reset within
 //!   the same step; its row of `obs` holds the first observation of the new episode, and its row
 //!   of `final_obs` the last observation of the old one (to bootstrap a truncated episode).
