@@ -648,13 +648,13 @@ impl GraspEnv {
             tip_error_sum,
             tip_surface_dist: m.tip_dist.map(|d| d.max(0.0)),
             tip_contact: m.tip_contact,
-            centroid_dist: m.centroid_dist,
+            centroid_dist: m.centroid_dist(),
         });
         let reward = if blew_up { 0.0 } else { terms.total };
         self.ret += reward;
         self.sim_angles.push(m.angles);
         let all = m.tip_contact.iter().all(|&c| c);
-        self.eta.record(self.t - 1, m.centroid_dist, all);
+        self.eta.record(self.t - 1, m.centroid_dist(), all);
         for i in 0..5 {
             self.tip_steps[i] += usize::from(m.tip_contact[i]);
         }
@@ -753,7 +753,6 @@ impl GraspEnv {
             tips,
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
             tip_contact,
-            centroid_dist: (centroid - com).norm(),
             centroid_offset: com - centroid,
             object_distance: com.coords.norm(),
             penetration,
@@ -776,10 +775,10 @@ impl GraspEnv {
         o[195] = (self.t as f64 / self.reference.steps() as f64) as f32;
         o[196] = self.lambda as f32;
         o[197] = m.tip_dist.iter().map(|d| d.max(0.0)).sum::<f64>() as f32;
-        o[198] = m.centroid_dist as f32;
+        o[198] = m.centroid_dist() as f32;
         if self.cfg.observe_object {
             let d = m.centroid_offset;
-            o[199..202].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+            o[OBS_DIM..OBS_DIM_OBJECT].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
         }
     }
 
@@ -911,10 +910,16 @@ struct Measured {
     tips: [Point3<f64>; 5],
     tip_dist: [f64; 5],
     tip_contact: [bool; 5],
-    centroid_dist: f64,
     /// The object's centre of mass minus the fingertip centroid, palm frame.
     centroid_offset: Vector3<f64>,
     object_distance: f64,
     penetration: f64,
     limit_violation: f64,
+}
+
+impl Measured {
+    /// The distance from the fingertip centroid to the object's centre of mass (`d^c`, Eq. 6).
+    fn centroid_dist(&self) -> f64 {
+        self.centroid_offset.norm()
+    }
 }

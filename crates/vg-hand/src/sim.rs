@@ -92,8 +92,9 @@ pub struct SimConfig {
     /// where 1/60 x 2 ran at 0.81x, with 4.9 tips on the sphere, 0.96-1.16 mm penetration and
     /// 3.4-3.5 mm drift for both (a later 5 x 3 s call: 1.02x, 1.07 mm, 3.6 mm). 1/30 x 3 let
     /// the tips sink 1.4 mm and 1/30 x 2 lost the sphere (54 mm); 1/60 x 1 with 4 PGS sweeps
-    /// lost it as well (52 mm): substeps of 1/120 s are what the grasp needs. (These figures are at 2 PGS sweeps without soft CCD; see
-    /// [`Self::pgs_iterations`] and [`Self::soft_ccd_prediction`] for what those cost.)
+    /// lost it as well (52 mm): substeps of 1/120 s are what the grasp needs. (These figures
+    /// are at 2 PGS sweeps without soft CCD; see [`Self::pgs_iterations`] and
+    /// [`Self::soft_ccd_prediction`] for what those cost.)
     pub dt: f64,
     /// Rapier solver iterations per step (substeps; each rebuilds the finger multibodies' mass
     /// matrices with their Coriolis terms, the largest share of a step). Default `4`, substeps
