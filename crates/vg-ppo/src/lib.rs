@@ -51,6 +51,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod adam;
 mod config;
 mod env;
 mod error;

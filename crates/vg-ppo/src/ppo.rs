@@ -6,8 +6,9 @@ use std::time::Instant;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64Mcg;
-use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
+use tch::{Kind, Tensor};
 
+use crate::adam::FlatAdam;
 use crate::gae::{GaeInput, compute_gae};
 use crate::loss::{LossCoefs, LossInputs, gaussian_entropy, gaussian_log_prob, ppo_loss};
 use crate::metrics::names;
@@ -98,8 +99,7 @@ pub struct Ppo {
     dims: EnvDims,
     seed: u64,
     policy: Policy,
-    params: Vec<Tensor>,
-    opt: nn::Optimizer,
+    opt: FlatAdam,
     rng: Pcg64Mcg,
     reward_scaler: RewardScaler,
     roll: Rollout,
@@ -180,12 +180,11 @@ impl Ppo {
             tch::set_num_threads(i32::try_from(n).unwrap_or(i32::MAX));
         }
         tch::manual_seed(seed as i64);
-        let adam = nn::Adam {
-            eps: cfg.adam_eps,
-            ..nn::Adam::default()
-        };
-        let opt = adam.build(&policy.vs, cfg.learning_rate)?;
-        let params = policy.vs.trainable_variables();
+        let opt = FlatAdam::new(
+            policy.vs.trainable_variables(),
+            cfg.learning_rate,
+            cfg.adam_eps,
+        );
         let n = dims.num_envs;
         let scratch = Scratch {
             obs_raw: vec![0.0; n * dims.obs_dim],
@@ -208,7 +207,6 @@ impl Ppo {
             dims,
             seed,
             policy,
-            params,
             opt,
             scratch,
             step: None,
@@ -532,7 +530,7 @@ impl Ppo {
                     let total = loss.total.double_value(&[]);
                     let grad_norm = if total.is_finite() {
                         loss.total.backward();
-                        self.clip_gradients()
+                        self.opt.clip_grad_norm(self.cfg.max_grad_norm)
                     } else {
                         f64::NAN
                     };
@@ -633,34 +631,6 @@ impl Ppo {
     pub fn iterate<E: VecEnv + ?Sized>(&mut self, env: &mut E) -> Result<Metrics, PpoError> {
         self.collect(env)?;
         self.update()
-    }
-
-    /// Scales the gradients to a global L2 norm of at most `max_grad_norm` (PyTorch's
-    /// `clip_grad_norm_`) and returns the norm before clipping; a non-finite norm is returned
-    /// as is, without touching the gradients.
-    fn clip_gradients(&mut self) -> f64 {
-        tch::no_grad(|| {
-            let mut sq = 0.0f64;
-            let grads: Vec<Tensor> = self
-                .params
-                .iter()
-                .map(Tensor::grad)
-                .filter(Tensor::defined)
-                .collect();
-            for g in &grads {
-                sq += g.square().sum(Kind::Double).double_value(&[]);
-            }
-            let norm = sq.sqrt();
-            if norm.is_finite() {
-                let coef = self.cfg.max_grad_norm / (norm + 1e-6);
-                if coef < 1.0 {
-                    for g in &grads {
-                        let _ = g.shallow_clone().g_mul_scalar_(coef);
-                    }
-                }
-            }
-            norm
-        })
     }
 }
 
