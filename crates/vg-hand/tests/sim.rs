@@ -385,3 +385,75 @@ fn closed_hand_holds_a_sphere_against_gravity() {
         "the sphere slipped {moved} m in 1 s without the floor"
     );
 }
+
+/// The joint-space mass matrix rapier factorises for each finger (assembled by the patched
+/// `Multibody::update_mass_matrix` of `vendor/rapier3d`) equals `Σ Jᵀ diag(m, m, m, I) J +
+/// armature` built here from each link's body Jacobian and mass properties, at random bent poses:
+/// `M_ref · M⁻¹ = 1` for every multibody of the hand. (Float rounding leaves 2.4e-7; scaling the
+/// rotational inertia term of the assembly by 1.01 gives 5.3e-4.)
+#[test]
+fn finger_mass_matrices_match_their_definition() {
+    use nalgebra::{DMatrix, DVector, Matrix3, Matrix6};
+    let mut sim = sim();
+    let limits = *sim.hand().joint_limits();
+    let mut rng = Pcg64::seed_from_u64(11);
+    for trial in 0..5 {
+        let angles = random_angles(&mut rng, &limits, 0.1);
+        sim.set_joint_angles(&angles);
+        let handles = *sim.hand().joint_handles();
+        let world = sim.world_mut();
+        let mut checked = Vec::new();
+        for h in handles {
+            let bodies = &world.bodies;
+            let Some((mb, _)) = world.multibody_joints.get_mut(h) else {
+                unreachable!()
+            };
+            let root = mb.root().rigid_body_handle();
+            if checked.contains(&root) {
+                continue;
+            }
+            checked.push(root);
+            // Runs forward kinematics and assembles the matrix with dt = 0 (no damping term).
+            mb.dof_inverse_inertia(bodies);
+            let n = mb.ndofs();
+            let mut m_ref = DMatrix::<f64>::zeros(n, n);
+            for (i, link) in mb.links().enumerate() {
+                let rb = &bodies[link.rigid_body_handle()];
+                let mp = rb.mass_properties();
+                let m = mp.effective_mass();
+                let ii = mp.effective_angular_inertia();
+                let inertia = Matrix3::new(
+                    ii.m11, ii.m12, ii.m13, ii.m12, ii.m22, ii.m23, ii.m13, ii.m23, ii.m33,
+                );
+                let mut spatial = Matrix6::<f64>::zeros();
+                for a in 0..3 {
+                    spatial[(a, a)] = f64::from(m[a]);
+                }
+                spatial
+                    .fixed_view_mut::<3, 3>(3, 3)
+                    .copy_from(&inertia.map(f64::from));
+                let j = mb.body_jacobian(i).map(f64::from);
+                m_ref += j.transpose() * spatial * &j;
+            }
+            for k in 0..n {
+                m_ref[(k, k)] += f64::from(mb.armature()[k]);
+            }
+            let scale = m_ref.amax();
+            for k in 0..n {
+                let mut e = DVector::<f32>::zeros(n);
+                e[k] = 1.0;
+                let col = mb.inv_augmented_mass().solve(&e).unwrap().map(f64::from);
+                let mut want = DVector::<f64>::zeros(n);
+                want[k] = 1.0;
+                let err = (&m_ref * col - want).amax();
+                assert!(
+                    err < 1e-5,
+                    "trial {trial}, multibody {}, column {k}: M_ref M^-1 is off identity by {err} (|M| {scale:.3e})",
+                    checked.len()
+                );
+            }
+            assert!(n >= 1, "a multibody without DoFs");
+        }
+        assert!(checked.len() >= 5, "{} multibodies", checked.len());
+    }
+}
