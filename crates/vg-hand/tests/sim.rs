@@ -454,6 +454,6 @@ fn finger_mass_matrices_match_their_definition() {
             }
             assert!(n >= 1, "a multibody without DoFs");
         }
-        assert!(checked.len() >= 5, "{} multibodies", checked.len());
+        assert_eq!(checked.len(), 5, "one multibody per finger");
     }
 }
