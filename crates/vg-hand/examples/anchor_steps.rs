@@ -8,27 +8,35 @@
 //! ```
 //! The difference of the two totals over 2000 is the cost of one control period (1/30 s of
 //! simulation), set-up excluded. `anchor_steps N random` plays the anchor's `random` scenario
-//! (uniform ±4 rad/s targets from the open hand) instead of the closed grasp.
+//! (uniform ±4 rad/s targets from the open hand, restarting it every
+//! [`EPISODE_CONTROL_STEPS`](vg_hand::anchor::EPISODE_CONTROL_STEPS) periods, as `vgrasp bench
+//! physics --scenario random` does) instead of the closed grasp.
 
 #![allow(clippy::print_stdout)]
 
 use rand::{RngExt, SeedableRng};
 use vg_hand::SimConfig;
-use vg_hand::anchor::{AnchorScene, keep_closing};
+use vg_hand::anchor::{AnchorScene, EPISODE_CONTROL_STEPS, keep_closing};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(Ok(2000), |a| a.parse())?;
     let random = args.next().as_deref() == Some("random");
-    let mut scene = if random {
-        AnchorScene::new(SimConfig::default())?
-    } else {
-        AnchorScene::closed(SimConfig::default())?
+    let start = || {
+        if random {
+            AnchorScene::new(SimConfig::default())
+        } else {
+            AnchorScene::closed(SimConfig::default())
+        }
     };
+    let mut scene = start()?;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(0);
     let t = std::time::Instant::now();
-    for _ in 0..n {
+    for k in 0..n {
         if random {
+            if k > 0 && k.is_multiple_of(EPISODE_CONTROL_STEPS) {
+                scene = start()?;
+            }
             let targets: [f64; 20] = std::array::from_fn(|_| rng.random_range(-4.0..4.0));
             scene.control_step(&targets);
         } else {
