@@ -10,9 +10,13 @@
 //! simulation), set-up excluded. `anchor_steps N random` plays the anchor's `random` scenario
 //! (uniform ±4 rad/s targets from the open hand, restarting it every
 //! [`EPISODE_CONTROL_STEPS`](vg_hand::anchor::EPISODE_CONTROL_STEPS) periods, as `vgrasp bench
-//! physics --scenario random` does) instead of the closed grasp.
+//! physics --scenario random` does) instead of the closed grasp. The last line is a hash of the
+//! final joint angles and sphere position, bit for bit: equal hashes from two builds mean they
+//! simulated the same trajectory.
 
 #![allow(clippy::print_stdout)]
+
+use std::hash::{Hash, Hasher};
 
 use rand::{RngExt, SeedableRng};
 use vg_hand::SimConfig;
@@ -49,5 +53,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         n as f64 / t.elapsed().as_secs_f64(),
         scene.tips_in_contact()
     );
+    // The final state to the last bit, to tell whether two builds simulate identically.
+    let mut bits = std::collections::hash_map::DefaultHasher::new();
+    let c = scene.sphere_center();
+    let angles = scene.sim().joint_angles();
+    for x in angles.iter().chain(&[c.x, c.y, c.z]) {
+        x.to_bits().hash(&mut bits);
+    }
+    println!("state fingerprint {:016x}", bits.finish());
     Ok(())
 }

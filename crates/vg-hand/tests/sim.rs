@@ -457,3 +457,57 @@ fn finger_mass_matrices_match_their_definition() {
         assert_eq!(checked.len(), 5, "one multibody per finger");
     }
 }
+
+/// The patched rapier's `MultibodyMassLu` (vendor/rapier3d/VGRASP.md) factorises and solves
+/// bit for bit as nalgebra's `LU` did before it: on random matrices of 1 to 11 DoFs (the fixed
+/// paths up to 8 and the general one above), general ones that pivot and diagonally dominant ones
+/// that do not, from the top-left block of a larger matrix, with one and several right-hand sides.
+#[test]
+fn multibody_mass_lu_matches_nalgebra_lu_bit_for_bit() {
+    use nalgebra::{DMatrix, DVector, LU};
+    use rapier3d::dynamics::MultibodyMassLu;
+    let mut rng = Pcg64::seed_from_u64(5);
+    let mut pivoted = 0;
+    for trial in 0..600 {
+        let n = 1 + trial % 11;
+        let big = n + trial % 3;
+        let mut m = DMatrix::<f32>::from_fn(big, big, |_, _| rng.random_range(-1.0..1.0));
+        if trial % 2 == 0 {
+            for i in 0..big {
+                m[(i, i)] += 4.0;
+            }
+        }
+        let mut ours = MultibodyMassLu::default();
+        ours.factorize(&m, n);
+        assert_eq!(ours.dim(), n);
+        let block = m.view((0, 0), (n, n)).into_owned();
+        let theirs = LU::new(block.clone());
+        pivoted += usize::from(!theirs.p().is_empty());
+        let b = DVector::<f32>::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+        let (x1, x2) = (ours.solve(&b).unwrap(), theirs.solve(&b).unwrap());
+        let bits = |v: &DVector<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&x1), bits(&x2), "trial {trial}, n = {n}: {x1} vs {x2}");
+        let mut many = DMatrix::<f32>::from_fn(n + 2, 3, |_, _| rng.random_range(-1.0..1.0));
+        let mut want = many.rows(0, n).into_owned();
+        assert!(ours.solve_mut(&mut many.rows_mut(0, n)));
+        assert!(theirs.solve_mut(&mut want));
+        assert_eq!(
+            many.rows(0, n),
+            want,
+            "trial {trial}, n = {n}, three right-hand sides"
+        );
+        // And it solves the system (to float rounding), so the comparison is not vacuous.
+        assert!((&block * &x1 - &b).amax() < 1e-3, "trial {trial}: residual");
+    }
+    assert!(
+        pivoted > 100,
+        "only {pivoted} of 600 factorisations pivoted"
+    );
+    let singular = DMatrix::<f32>::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 4.0]);
+    let mut lu = MultibodyMassLu::default();
+    lu.factorize(&singular, 2);
+    assert!(
+        lu.solve(&DVector::from_element(2, 1.0)).is_none(),
+        "a singular matrix"
+    );
+}
