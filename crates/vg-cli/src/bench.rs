@@ -3,7 +3,9 @@
 //!
 //! Figures are only comparable with an anchor measured in the same run on the same machine:
 //! `../shared/bench/mujoco-hand/bench_physics.py` runs the same hand in MuJoCo, and
-//! [`vg_hand::anchor`] is that scene in rapier.
+//! [`vg_hand::anchor`] is that scene in rapier. `bench physics --mujoco` drives that script's
+//! model, scenario and timed loops through `python/mujoco_slices.py` (embedded), one process
+//! for the whole run, alternating its measurements with ours.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -52,7 +54,9 @@ pub struct PhysicsArgs {
     #[arg(long, default_value_t = 5.0)]
     pub seconds: f64,
     /// Measurements of each side; the report gives their medians. With `--mujoco` the two sides
-    /// alternate, so machine load hits both alike.
+    /// alternate (ours, MuJoCo, ours, ...) so that machine load hits both alike, and the ratio is
+    /// the median of the pairs' ratios: on a shared machine, many short pairs
+    /// (`--seconds 1 --repeats 15`) give a steadier ratio than a few long ones.
     #[arg(long, default_value_t = 1)]
     pub repeats: usize,
     /// Environments in the pool measurement.
@@ -128,15 +132,17 @@ impl PhysicsArgs {
 pub struct MujocoReport {
     /// Median physics steps/s of `mujoco.rollout` (a C loop, one core).
     physics_steps_per_second: f64,
-    /// Median physics steps/s of the Python loop over one MjData.
+    /// Physics steps/s of the Python loop over one MjData (one measurement, after the pairs).
     single_steps_per_second: f64,
     /// MuJoCo's time step, s (the anchor's `hand.xml`).
     dt: f64,
     /// MuJoCo's simulated seconds per wall second (rollout).
     sim_seconds_per_second: f64,
-    /// Our simulated seconds per wall second over MuJoCo's (rollout): the physics steps/s
-    /// ratio when both run at the same dt.
+    /// Our simulated seconds per wall second over MuJoCo's (rollout), the median over the
+    /// alternating pairs of measurements: the physics steps/s ratio when both run at one dt.
     ratio: f64,
+    /// That ratio for each pair (ours, then MuJoCo right after it), sorted.
+    pair_ratios: Vec<f64>,
 }
 
 /// The `--json` output.
@@ -236,48 +242,105 @@ fn physics_rate(
     })
 }
 
-/// MuJoCo's `(rollout, single)` physics steps/s and its dt from `bench_physics.py`, one repeat.
-fn mujoco_rate(dir: &Path, python: &str, scenario: &str, seconds: f64) -> Result<(f64, f64, f64)> {
-    let script = dir.join("bench_physics.py");
-    anyhow::ensure!(
-        script.is_file() && dir.join("hand.xml").is_file(),
-        "{}: not the MuJoCo anchor folder (bench_physics.py and hand.xml expected)",
-        dir.display()
-    );
-    let tmp = tempfile::tempdir()?;
-    let json = tmp.path().join("mujoco.json");
-    let out = std::process::Command::new(python)
-        .arg(&script)
-        .args(["--scenario", scenario, "--repeats", "1", "--n", "64"])
-        .args(["--modes", "rollout,single", "--seconds"])
-        .arg(seconds.to_string())
-        .arg("--json")
-        .arg(&json)
-        .output()
-        .with_context(|| format!("cannot run {python}"))?;
-    anyhow::ensure!(
-        out.status.success(),
-        "{} failed ({}): {}",
-        script.display(),
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json)?)?;
-    let r = &v["scenarios"][scenario];
-    let get = |k: &str| {
-        r[k]["median"]
-            .as_f64()
-            .with_context(|| format!("{}: no {k} median in {r}", json.display()))
-    };
-    let dt = v["info"]["timestep"]
-        .as_f64()
-        .with_context(|| format!("{}: no info.timestep", json.display()))?;
-    Ok((get("rollout")?, get("single")?, dt))
+/// MuJoCo's side of the comparison (`python/mujoco_slices.py`, embedded): one Python process
+/// that loads the anchor's model and scenario once and then runs its timed loops for as long as
+/// asked, so that the two sides can alternate in short slices.
+const MUJOCO_SLICES: &str = include_str!("../../../python/mujoco_slices.py");
+
+struct MujocoSide {
+    child: std::process::Child,
+    stdin: std::process::ChildStdin,
+    stdout: std::io::BufReader<std::process::ChildStdout>,
+    /// MuJoCo's time step, s (the anchor's `hand.xml`).
+    dt: f64,
+    _script: tempfile::TempDir,
 }
 
+impl MujocoSide {
+    fn start(dir: &Path, python: &str, scenario: &str) -> Result<Self> {
+        anyhow::ensure!(
+            dir.join("bench_physics.py").is_file() && dir.join("hand.xml").is_file(),
+            "{}: not the MuJoCo anchor folder (bench_physics.py and hand.xml expected)",
+            dir.display()
+        );
+        let tmp = tempfile::tempdir()?;
+        let script = tmp.path().join("mujoco_slices.py");
+        std::fs::write(&script, MUJOCO_SLICES)?;
+        let mut child = std::process::Command::new(python)
+            .arg(&script)
+            .arg(dir)
+            .arg(scenario)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .with_context(|| format!("cannot run {python}"))?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            anyhow::bail!("{python}: no pipes to the MuJoCo process");
+        };
+        let mut side = MujocoSide {
+            child,
+            stdin,
+            stdout: std::io::BufReader::new(stdout),
+            dt: 0.0,
+            _script: tmp,
+        };
+        let first = side.reply(python)?;
+        side.dt = first["timestep"]
+            .as_f64()
+            .with_context(|| format!("MuJoCo process: no timestep in {first}"))?;
+        Ok(side)
+    }
+
+    /// One line from the process as JSON; its stderr in the error when it ended instead.
+    fn reply(&mut self, python: &str) -> Result<serde_json::Value> {
+        use std::io::{BufRead as _, Read as _};
+        let mut line = String::new();
+        self.stdout.read_line(&mut line)?;
+        if line.trim().is_empty() {
+            let mut err = String::new();
+            if let Some(mut e) = self.child.stderr.take() {
+                e.read_to_string(&mut err).ok();
+            }
+            let status = self.child.wait()?;
+            anyhow::bail!(
+                "the MuJoCo process ({python}) ended ({status}): {}",
+                err.trim()
+            );
+        }
+        serde_json::from_str(&line).with_context(|| format!("MuJoCo process said {line:?}"))
+    }
+
+    /// MuJoCo's physics steps/s over `seconds` of `mode` (`rollout`: `mujoco.rollout`, a C loop
+    /// on one core; `single`: a Python loop over one MjData).
+    fn rate(&mut self, python: &str, mode: &str, seconds: f64) -> Result<f64> {
+        use std::io::Write as _;
+        writeln!(self.stdin, "{mode} {seconds}")?;
+        self.stdin.flush()?;
+        let v = self.reply(python)?;
+        v["steps_per_second"]
+            .as_f64()
+            .with_context(|| format!("MuJoCo process: no steps_per_second in {v}"))
+    }
+}
+
+impl Drop for MujocoSide {
+    fn drop(&mut self) {
+        // End of input ends the loop; kill it if it is still measuring.
+        self.child.kill().ok();
+        self.child.wait().ok();
+    }
+}
+
+/// The median of `v` (the mean of the two middle values for an even count); sorts `v`.
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Runs `vgrasp bench physics`.
@@ -295,9 +358,13 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         (Some(dir), Some(name)) => Some((dir, name)),
         (None, _) => None,
     };
+    let mut mj = match mujoco_scenario {
+        Some((dir, name)) => Some(MujocoSide::start(dir, &args.python, name)?),
+        None => None,
+    };
     let (mut ours, mut tips, mut pen, mut limit) = (Vec::new(), 0.0, 0.0f64, 0.0f64);
     let mut drift: Option<f64> = None;
-    let (mut mj_rollout, mut mj_single, mut mj_dt) = (Vec::new(), Vec::new(), 0.0);
+    let (mut mj_rollout, mut ratios) = (Vec::new(), Vec::new());
     for _ in 0..args.repeats {
         let r = physics_rate(args.scenario, &config, args.seconds, &mut rng)?;
         ours.push(r.steps_per_second);
@@ -305,24 +372,30 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         pen = pen.max(r.max_penetration);
         limit = limit.max(r.max_limit_violation);
         drift = r.sphere_drift.map(|d| drift.map_or(d, |m| m.max(d)));
-        if let Some((dir, name)) = mujoco_scenario {
-            let (rollout, single, dt) = mujoco_rate(dir, &args.python, name, args.seconds)?;
-            mj_dt = dt;
+        if let Some(side) = mj.as_mut() {
+            let rollout = side.rate(&args.python, "rollout", args.seconds)?;
             mj_rollout.push(rollout);
-            mj_single.push(single);
+            ratios.push(r.steps_per_second * dt / (rollout * side.dt));
         }
     }
     let physics = median(&mut ours);
-    let mujoco = mujoco_scenario.map(|_| {
-        let rollout = median(&mut mj_rollout);
-        MujocoReport {
-            physics_steps_per_second: rollout,
-            single_steps_per_second: median(&mut mj_single),
-            dt: mj_dt,
-            sim_seconds_per_second: rollout * mj_dt,
-            ratio: physics * dt / (rollout * mj_dt),
+    let mujoco = match mj.as_mut() {
+        Some(side) => {
+            let single = side.rate(&args.python, "single", args.seconds)?;
+            let rollout = median(&mut mj_rollout);
+            let ratio = median(&mut ratios);
+            Some(MujocoReport {
+                physics_steps_per_second: rollout,
+                single_steps_per_second: single,
+                dt: side.dt,
+                sim_seconds_per_second: rollout * side.dt,
+                ratio,
+                pair_ratios: ratios,
+            })
         }
-    });
+        None => None,
+    };
+    drop(mj);
 
     // the pool, full control steps (observation, reward, metrics), 1 and 2 threads
     let mut cfg = EnvConfig::default();
@@ -398,12 +471,19 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         }
         if let Some(m) = &report.mujoco {
             println!(
-                "MuJoCo, same run    {:.0} steps/s at dt {:.5} s (rollout, C loop; {:.0} Python loop), {:.1} sim seconds/s; ours / MuJoCo = {:.2}x in sim seconds/s",
+                "MuJoCo, same run    {:.0} steps/s at dt {:.5} s (rollout, C loop; {:.0} Python loop), {:.1} sim seconds/s; ours / MuJoCo = {:.2}x in sim seconds/s ({})",
                 m.physics_steps_per_second,
                 m.dt,
                 m.single_steps_per_second,
                 m.sim_seconds_per_second,
-                m.ratio
+                m.ratio,
+                match (m.pair_ratios.first(), m.pair_ratios.last()) {
+                    (Some(lo), Some(hi)) if m.pair_ratios.len() > 1 => format!(
+                        "median of {} alternating pairs, {lo:.2}-{hi:.2}x",
+                        m.pair_ratios.len()
+                    ),
+                    _ => "one pair".to_string(),
+                }
             );
         }
         for (t, r) in &report.pool_steps_per_second {
