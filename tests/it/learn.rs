@@ -205,6 +205,92 @@ fn bench_physics_json() {
     }
 }
 
+/// `bench physics --mujoco` alternates with one MuJoCo process speaking
+/// `python/mujoco_slices.py`'s protocol; here the anchor folder is a stand-in whose loops report
+/// fixed rates, so the ratios are known: MuJoCo 1000 steps/s at dt 0.01 is 10 simulated seconds
+/// per second, and every pair's ratio is ours / 30 / 10.
+#[test]
+fn bench_physics_alternates_with_one_mujoco_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let anchor = dir.path().join("anchor");
+    std::fs::create_dir(&anchor).unwrap();
+    std::fs::write(anchor.join("hand.xml"), "<mujoco/>").unwrap();
+    let fake = |scenario_check: &str| {
+        format!(
+            "import time\n\
+             class _Opt: timestep = 0.01\n\
+             class _Model: opt = _Opt()\n\
+             def load(integrator=None): return _Model()\n\
+             def make_scenario(m, name):\n    {scenario_check}\n    return None, None\n\
+             def run_rollout(m, state, ctrls, seconds, n, nthread=1):\n    time.sleep(seconds); return 1000.0\n\
+             def run_single(m, state, ctrls, seconds):\n    time.sleep(seconds); return 500.0\n"
+        )
+    };
+    std::fs::write(
+        anchor.join("bench_physics.py"),
+        fake("assert name == 'contact', name"),
+    )
+    .unwrap();
+    let venv = root().join(".venv/bin/python");
+    let python = if venv.is_file() {
+        venv.to_string_lossy().to_string()
+    } else {
+        "python3".to_string()
+    };
+    let anchor_arg = anchor.to_string_lossy().to_string();
+    let args = [
+        "bench",
+        "physics",
+        "--seconds",
+        "0.1",
+        "--repeats",
+        "3",
+        "--agents",
+        "2",
+        "--mujoco",
+        &anchor_arg,
+        "--python",
+        &python,
+        "--json",
+    ];
+    let out = crate::vgrasp(dir.path(), &args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mj = &v["mujoco"];
+    assert_eq!(mj["physics_steps_per_second"].as_f64(), Some(1000.0));
+    assert_eq!(mj["single_steps_per_second"].as_f64(), Some(500.0));
+    assert_eq!(mj["dt"].as_f64(), Some(0.01));
+    assert!((mj["sim_seconds_per_second"].as_f64().unwrap() - 10.0).abs() < 1e-9);
+    let pairs: Vec<f64> = mj["pair_ratios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap())
+        .collect();
+    assert_eq!(pairs.len(), 3, "one ratio per pair");
+    assert!(pairs.windows(2).all(|w| w[0] <= w[1]), "sorted: {pairs:?}");
+    let ratio = mj["ratio"].as_f64().unwrap();
+    assert_eq!(ratio, pairs[1], "the median pair");
+    let ours = v["physics_steps_per_second"].as_f64().unwrap();
+    assert!(
+        (ratio - ours / 30.0 / 10.0).abs() < 1e-9 * ratio,
+        "ratio {ratio} against ours {ours}"
+    );
+
+    // a MuJoCo side that fails is an error that carries its own message
+    std::fs::write(
+        anchor.join("bench_physics.py"),
+        fake("raise RuntimeError('no such scenario here')"),
+    )
+    .unwrap();
+    let err = crate::fails(dir.path(), &args);
+    assert!(err.contains("no such scenario here"), "{err}");
+}
+
 fn metrics_steps(path: &std::path::Path) -> Vec<f64> {
     let csv = std::fs::read_to_string(path).unwrap();
     let mut lines = csv.lines();
