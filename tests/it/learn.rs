@@ -485,6 +485,15 @@ fn bench_train_reports_our_throughput() {
     assert!(v["ours_env_steps_per_second"].as_f64().unwrap() > 0.0);
     assert!(v["ours_steps"].as_u64().unwrap() >= 1440);
     assert!(v["ratio"].is_null(), "no SB3 run without --sb3");
+    // the environments' share of the rollouts is part of them
+    let (env, rollout) = (
+        v["env_step_seconds"].as_f64().unwrap(),
+        v["rollout_seconds"].as_f64().unwrap(),
+    );
+    assert!(
+        0.0 < env && env <= rollout,
+        "env {env} s of rollouts {rollout} s"
+    );
 }
 
 /// docs/results.md was made with the bundled policy: `vgrasp eval --seed 1000` (the seed of

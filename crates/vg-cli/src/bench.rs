@@ -533,8 +533,46 @@ struct TrainRun {
     steps: u64,
     /// Wall seconds collecting rollouts (environment and policy forward passes).
     rollout_seconds: f64,
+    /// Of those, wall seconds inside the environments' steps (the pool: physics, observation,
+    /// reward, metrics).
+    env_step_seconds: f64,
     /// Wall seconds in the PPO updates.
     update_seconds: f64,
+}
+
+/// A [`vg_ppo::VecEnv`] that adds up the wall time of its `step`s: what of a rollout is the
+/// environments (physics, observation, reward) rather than the policy and PPO's bookkeeping.
+struct TimedEnv<E> {
+    inner: E,
+    step_seconds: f64,
+}
+
+impl<E: vg_ppo::VecEnv> vg_ppo::VecEnv for TimedEnv<E> {
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.inner.action_dim()
+    }
+    fn scalar_names(&self) -> &[String] {
+        self.inner.scalar_names()
+    }
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), vg_ppo::EnvError> {
+        self.inner.reset(seed, obs)
+    }
+    fn step(
+        &mut self,
+        actions: &[f32],
+        out: &mut vg_ppo::StepBatch,
+    ) -> Result<(), vg_ppo::EnvError> {
+        let t = Instant::now();
+        let r = self.inner.step(actions, out);
+        self.step_seconds += t.elapsed().as_secs_f64();
+        r
+    }
 }
 
 /// Our end-to-end training throughput over `steps` steps of a fresh run.
@@ -545,7 +583,10 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRu
     let mut ppo_cfg = cfg.ppo.clone();
     ppo_cfg.total_timesteps = steps;
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
-    let mut env = crate::learn::PoolEnv::new(pool, cfg.env.max_joint_velocity);
+    let mut env = TimedEnv {
+        inner: crate::learn::PoolEnv::new(pool, cfg.env.max_joint_velocity),
+        step_seconds: 0.0,
+    };
     let mut ppo = vg_ppo::Ppo::new(ppo_cfg, vg_ppo::EnvDims::of(&env), cfg.seed)?;
     let (mut rollout_seconds, mut update_seconds) = (0.0, 0.0);
     let start = Instant::now();
@@ -561,6 +602,7 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRu
         sps: ppo.global_step() as f64 / start.elapsed().as_secs_f64(),
         steps: ppo.global_step(),
         rollout_seconds,
+        env_step_seconds: env.step_seconds,
         update_seconds,
     })
 }
@@ -609,6 +651,7 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         "ours_steps": steps,
         "agents": cfg.agents,
         "rollout_seconds": run.rollout_seconds,
+        "env_step_seconds": run.env_step_seconds,
         "update_seconds": run.update_seconds,
         "sb3_env_steps_per_second": sb3,
         "ratio": sb3.map(|s| ours / s),
@@ -623,9 +666,11 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
         );
         let total = run.rollout_seconds + run.update_seconds;
         println!(
-            "      time: {:.1} s collecting rollouts ({:.0}%), {:.1} s in PPO updates ({:.0}%)",
+            "      time: {:.1} s collecting rollouts ({:.0}%: {:.1} s stepping the environments, {:.1} s policy and bookkeeping), {:.1} s in PPO updates ({:.0}%)",
             run.rollout_seconds,
             100.0 * run.rollout_seconds / total,
+            run.env_step_seconds,
+            run.rollout_seconds - run.env_step_seconds,
             run.update_seconds,
             100.0 * run.update_seconds / total
         );
