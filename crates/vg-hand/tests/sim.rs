@@ -459,8 +459,8 @@ fn finger_mass_matrices_match_their_definition() {
 }
 
 /// The patched rapier's `MultibodyMassLu` (vendor/rapier3d/VGRASP.md) factorises and solves
-/// bit for bit as nalgebra's `LU` did before it: on random matrices of 1 to 11 DoFs (the fixed
-/// paths up to 8 and the general one above), general ones that pivot and diagonally dominant ones
+/// bit for bit as nalgebra's `LU` did before it: on random matrices of 1 to 11 DoFs (its fixed
+/// paths up to 8, nalgebra's own LU above), general ones that pivot and diagonally dominant ones
 /// that do not, from the top-left block of a larger matrix, with one and several right-hand sides.
 #[test]
 fn multibody_mass_lu_matches_nalgebra_lu_bit_for_bit() {
