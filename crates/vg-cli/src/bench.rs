@@ -253,6 +253,8 @@ struct MujocoSide {
     stdout: std::io::BufReader<std::process::ChildStdout>,
     /// MuJoCo's time step, s (the anchor's `hand.xml`).
     dt: f64,
+    /// The interpreter, for messages.
+    python: String,
     _script: tempfile::TempDir,
 }
 
@@ -283,9 +285,10 @@ impl MujocoSide {
             stdin,
             stdout: std::io::BufReader::new(stdout),
             dt: 0.0,
+            python: python.to_string(),
             _script: tmp,
         };
-        let first = side.reply(python)?;
+        let first = side.reply()?;
         side.dt = first["timestep"]
             .as_f64()
             .with_context(|| format!("MuJoCo process: no timestep in {first}"))?;
@@ -293,7 +296,7 @@ impl MujocoSide {
     }
 
     /// One line from the process as JSON; its stderr in the error when it ended instead.
-    fn reply(&mut self, python: &str) -> Result<serde_json::Value> {
+    fn reply(&mut self) -> Result<serde_json::Value> {
         use std::io::{BufRead as _, Read as _};
         let mut line = String::new();
         self.stdout.read_line(&mut line)?;
@@ -304,7 +307,8 @@ impl MujocoSide {
             }
             let status = self.child.wait()?;
             anyhow::bail!(
-                "the MuJoCo process ({python}) ended ({status}): {}",
+                "the MuJoCo process ({}) ended ({status}): {}",
+                self.python,
                 err.trim()
             );
         }
@@ -313,11 +317,11 @@ impl MujocoSide {
 
     /// MuJoCo's physics steps/s over `seconds` of `mode` (`rollout`: `mujoco.rollout`, a C loop
     /// on one core; `single`: a Python loop over one MjData).
-    fn rate(&mut self, python: &str, mode: &str, seconds: f64) -> Result<f64> {
+    fn rate(&mut self, mode: &str, seconds: f64) -> Result<f64> {
         use std::io::Write as _;
         writeln!(self.stdin, "{mode} {seconds}")?;
         self.stdin.flush()?;
-        let v = self.reply(python)?;
+        let v = self.reply()?;
         v["steps_per_second"]
             .as_f64()
             .with_context(|| format!("MuJoCo process: no steps_per_second in {v}"))
@@ -326,7 +330,7 @@ impl MujocoSide {
 
 impl Drop for MujocoSide {
     fn drop(&mut self) {
-        // End of input ends the loop; kill it if it is still measuring.
+        // Between measurements it only waits for input: stop it.
         self.child.kill().ok();
         self.child.wait().ok();
     }
@@ -373,7 +377,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         limit = limit.max(r.max_limit_violation);
         drift = r.sphere_drift.map(|d| drift.map_or(d, |m| m.max(d)));
         if let Some(side) = mj.as_mut() {
-            let rollout = side.rate(&args.python, "rollout", args.seconds)?;
+            let rollout = side.rate("rollout", args.seconds)?;
             mj_rollout.push(rollout);
             ratios.push(r.steps_per_second * dt / (rollout * side.dt));
         }
@@ -381,7 +385,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     let physics = median(&mut ours);
     let mujoco = match mj.as_mut() {
         Some(side) => {
-            let single = side.rate(&args.python, "single", args.seconds)?;
+            let single = side.rate("single", args.seconds)?;
             let rollout = median(&mut mj_rollout);
             let ratio = median(&mut ratios);
             Some(MujocoReport {
@@ -395,7 +399,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         }
         None => None,
     };
-    drop(mj);
+    drop(mj); // MuJoCo is done: stop its process before the pool measurement
 
     // the pool, full control steps (observation, reward, metrics), 1 and 2 threads
     let mut cfg = EnvConfig::default();
