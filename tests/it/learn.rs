@@ -622,3 +622,82 @@ fn resuming_a_run_with_older_metrics_columns_keeps_its_header() {
     assert!(d.join("run/policy.json").is_file());
     assert!(d.join("run/curves.png").is_file());
 }
+
+/// `scripts/select_policy.sh` applies docs/results.md's rule (best mean validation hold over
+/// λ 0.5-1.0, seeds 2000-2009), whatever order the runs come in, and gives the bundled policy's
+/// documented validation figures back.
+#[test]
+fn select_policy_applies_the_documented_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    crate::ok(
+        d,
+        &[
+            "train", "--steps", "720", "--agents", "8", "--seed", "1", "--out", "tiny",
+        ],
+    );
+    std::fs::create_dir(d.join("bundled")).unwrap();
+    std::fs::copy(
+        root().join("assets/policy/sphere.json"),
+        d.join("bundled/policy.json"),
+    )
+    .unwrap();
+    std::fs::copy(
+        root().join("assets/policy/sphere.config.toml"),
+        d.join("bundled/config.toml"),
+    )
+    .unwrap();
+    std::fs::create_dir(d.join("empty")).unwrap();
+    let script = |runs: &[&str]| {
+        std::process::Command::new(root().join("scripts/select_policy.sh"))
+            .args(runs)
+            .env("VGRASP", env!("CARGO_BIN_EXE_vgrasp"))
+            .current_dir(d)
+            .output()
+            .unwrap()
+    };
+    let out = script(&["bundled", "empty"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("empty: no policy.json"), "{err}");
+    // the mean hold and the six holds of a run's line
+    let holds = |text: &str, run: &str| -> Vec<f64> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{run}: validation hold ")))
+            .unwrap_or_else(|| panic!("no line for {run} in\n{text}"));
+        let rest = &line[format!("{run}: validation hold ").len()..];
+        let (mean, list) = rest.split_once("% (").unwrap();
+        let list = list.split_once(')').unwrap().0;
+        std::iter::once(mean)
+            .chain(list.split(", "))
+            .map(|x| x.parse::<f64>().unwrap())
+            .collect()
+    };
+    for order in [["tiny", "bundled"], ["bundled", "tiny"]] {
+        let out = script(&order);
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (b, t) = (holds(&text, "bundled"), holds(&text, "tiny"));
+        // docs/results.md, "Which seed": seed 5 96.7% (80, 100, 100, 100, 100, 100%); a hold
+        // may flip on another CPU's rounding, as in the_bundled_policy_reproduces_docs_results
+        for (g, w) in b
+            .iter()
+            .zip([96.7, 80.0, 100.0, 100.0, 100.0, 100.0, 100.0])
+        {
+            assert!((g - w).abs() <= 10.0, "bundled holds {b:?}");
+        }
+        assert!(
+            t[0] < b[0],
+            "the untrained run holds {t:?}, the bundled {b:?}"
+        );
+        assert!(
+            text.trim_end().ends_with("chosen: bundled"),
+            "order {order:?}:\n{text}"
+        );
+    }
+}
