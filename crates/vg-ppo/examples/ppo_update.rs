@@ -3,7 +3,7 @@
 //! observations, so that changes to the update can be timed without the physics.
 //!
 //! ```text
-//! cargo run --release -p vg-ppo --example ppo_update -- [iterations] [torch_threads]
+//! cargo run --release -p vg-ppo --example ppo_update -- [iterations] [torch_threads] [update_threads]
 //! ```
 //! Prints one JSON line: seconds collecting and updating, milliseconds per minibatch step, and
 //! the last update's approximate KL (equal between two builds when their updates compute the
@@ -71,12 +71,14 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let mut args = std::env::args().skip(1);
     let iters: u64 = args.next().map_or(Ok(5), |a| a.parse())?;
     let threads: Option<usize> = args.next().map(|a| a.parse()).transpose()?;
+    let update_threads: usize = args.next().map_or(Ok(1), |a| a.parse())?;
     let n = 64;
     let cfg = PpoConfig {
         num_steps: 90,
         num_minibatches: 16,
         total_timesteps: iters * 90 * 64,
         torch_threads: threads,
+        update_threads,
         ..PpoConfig::default()
     };
     let mut env = Noise {
@@ -97,7 +99,7 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         kl = m.get("losses/approx_kl").unwrap_or(f64::NAN);
     }
     println!(
-        "{{\"iterations\": {iters}, \"collect_s\": {tc:.3}, \"update_s\": {tu:.3}, \"ms_per_minibatch\": {:.3}, \"last_kl\": {kl:.6}}}",
+        "{{\"iterations\": {iters}, \"update_threads\": {update_threads}, \"collect_s\": {tc:.3}, \"update_s\": {tu:.3}, \"ms_per_minibatch\": {:.3}, \"last_kl\": {kl:.6}}}",
         1e3 * tu / (iters as f64 * 160.0)
     );
     Ok(())

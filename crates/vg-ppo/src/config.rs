@@ -93,6 +93,16 @@ pub struct PpoConfig {
     /// process. Default none (libtorch's choice). Example: `torch-threads = 1`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub torch_threads: Option<usize>,
+    /// Threads of the PPO update, 1 or 2: with 2, a second thread differentiates the critic's
+    /// part of each minibatch's loss while the trainer's thread does the actor's (they share no
+    /// parameters), which gives the same gradients, bit for bit, in about two thirds of the
+    /// time on two cores. Default `1`. Example: `update-threads = 2`.
+    #[serde(skip_serializing_if = "is_one")]
+    pub update_threads: usize,
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 impl Default for PpoConfig {
@@ -123,6 +133,7 @@ impl Default for PpoConfig {
             clip_reward: 10.0,
             clip_actions: true,
             torch_threads: None,
+            update_threads: 1,
         }
     }
 }
@@ -226,6 +237,15 @@ impl PpoConfig {
             return Err(bad(
                 "hidden-sizes",
                 "needs at least one layer, none of width 0",
+            ));
+        }
+        if !(1..=2).contains(&self.update_threads) {
+            return Err(bad(
+                "update-threads",
+                format!(
+                    "must be 1 or 2 (the actor's and the critic's parts), got {}",
+                    self.update_threads
+                ),
             ));
         }
         if self.torch_threads == Some(0) {

@@ -76,6 +76,9 @@ pub enum PpoError {
     /// [`Ppo::update`](crate::Ppo::update) was called without a fresh rollout.
     #[error("update() needs a rollout: call collect() first")]
     NoRollout,
+    /// An extra update thread (`update-threads`) stopped before answering.
+    #[error("an update thread stopped before answering (it panicked)")]
+    UpdateThread,
     /// libtorch reported an error.
     #[error(transparent)]
     Torch(#[from] tch::TchError),

@@ -77,12 +77,43 @@ pub struct PpoLoss {
     pub clipfrac: f64,
 }
 
-/// cleanrl's PPO loss for one minibatch, with `ρ = exp(new_log_prob - old_log_prob)`.
-///
-/// When `norm_adv`, advantages become `(A - mean A) / (std A + 1e-8)` with the unbiased std
-/// (PyTorch's default), so a minibatch needs at least 2 samples.
-pub fn ppo_loss(x: &LossInputs<'_>, c: &LossCoefs) -> PpoLoss {
-    let log_ratio = x.new_log_prob - x.old_log_prob;
+/// The actor's share of [`ppo_loss`]: the clipped surrogate and the entropy bonus.
+#[derive(Debug)]
+pub struct PolicyPart {
+    /// `policy_loss - ent_coef * entropy`, a scalar with gradient (to the actor only).
+    pub total: Tensor,
+    /// As [`PpoLoss::policy_loss`].
+    pub policy_loss: f64,
+    /// As [`PpoLoss::entropy`].
+    pub entropy: f64,
+    /// As [`PpoLoss::old_approx_kl`].
+    pub old_approx_kl: f64,
+    /// As [`PpoLoss::approx_kl`].
+    pub approx_kl: f64,
+    /// As [`PpoLoss::clipfrac`].
+    pub clipfrac: f64,
+}
+
+/// The critic's share of [`ppo_loss`].
+#[derive(Debug)]
+pub struct ValuePart {
+    /// `vf_coef * value_loss`, a scalar with gradient (to the critic only).
+    pub total: Tensor,
+    /// As [`PpoLoss::value_loss`].
+    pub value_loss: f64,
+}
+
+/// The actor's terms of [`ppo_loss`] (its inputs of the same names). The actor and the critic
+/// share no parameters, so the two parts can be differentiated apart (on two threads) and give
+/// the gradient of the whole loss.
+pub fn policy_part(
+    new_log_prob: &Tensor,
+    old_log_prob: &Tensor,
+    entropy: &Tensor,
+    advantages: &Tensor,
+    c: &LossCoefs,
+) -> PolicyPart {
+    let log_ratio = new_log_prob - old_log_prob;
     let ratio = log_ratio.exp();
     let (old_approx_kl, approx_kl, clipfrac) = tch::no_grad(|| {
         let old = (-&log_ratio).mean(Kind::Float).double_value(&[]);
@@ -98,30 +129,60 @@ pub fn ppo_loss(x: &LossInputs<'_>, c: &LossCoefs) -> PpoLoss {
         (old, kl, cf)
     });
     let adv = if c.norm_adv {
-        (x.advantages - x.advantages.mean(Kind::Float)) / (x.advantages.std(true) + 1e-8)
+        (advantages - advantages.mean(Kind::Float)) / (advantages.std(true) + 1e-8)
     } else {
-        x.advantages.shallow_clone()
+        advantages.shallow_clone()
     };
     let pg1 = -&adv * &ratio;
     let pg2 = -&adv * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
     let pg_loss = pg1.maximum(&pg2).mean(Kind::Float);
-    let v_unclipped = (x.new_value - x.returns).square();
+    let ent = entropy.mean(Kind::Float);
+    PolicyPart {
+        total: &pg_loss - &ent * c.ent_coef,
+        policy_loss: pg_loss.double_value(&[]),
+        entropy: ent.double_value(&[]),
+        old_approx_kl,
+        approx_kl,
+        clipfrac,
+    }
+}
+
+/// The critic's term of [`ppo_loss`] (its inputs of the same names).
+pub fn value_part(
+    new_value: &Tensor,
+    old_value: &Tensor,
+    returns: &Tensor,
+    c: &LossCoefs,
+) -> ValuePart {
+    let v_unclipped = (new_value - returns).square();
     let v_loss = if c.clip_vloss {
-        let v_clipped = x.old_value + (x.new_value - x.old_value).clamp(-c.clip_coef, c.clip_coef);
-        let v_clipped = (v_clipped - x.returns).square();
+        let v_clipped = old_value + (new_value - old_value).clamp(-c.clip_coef, c.clip_coef);
+        let v_clipped = (v_clipped - returns).square();
         v_unclipped.maximum(&v_clipped).mean(Kind::Float) * 0.5
     } else {
         v_unclipped.mean(Kind::Float) * 0.5
     };
-    let ent = x.entropy.mean(Kind::Float);
-    let total = &pg_loss - &ent * c.ent_coef + &v_loss * c.vf_coef;
-    PpoLoss {
-        policy_loss: pg_loss.double_value(&[]),
+    ValuePart {
+        total: &v_loss * c.vf_coef,
         value_loss: v_loss.double_value(&[]),
-        entropy: ent.double_value(&[]),
-        total,
-        old_approx_kl,
-        approx_kl,
-        clipfrac,
+    }
+}
+
+/// cleanrl's PPO loss for one minibatch, with `ρ = exp(new_log_prob - old_log_prob)`:
+/// [`policy_part`] plus [`value_part`].
+///
+/// When `norm_adv`, advantages become `(A - mean A) / (std A + 1e-8)` with the unbiased std
+/// (PyTorch's default), so a minibatch needs at least 2 samples.
+pub fn ppo_loss(x: &LossInputs<'_>, c: &LossCoefs) -> PpoLoss {
+    let p = policy_part(x.new_log_prob, x.old_log_prob, x.entropy, x.advantages, c);
+    let v = value_part(x.new_value, x.old_value, x.returns, c);
+    PpoLoss {
+        total: &p.total + &v.total,
+        policy_loss: p.policy_loss,
+        value_loss: v.value_loss,
+        entropy: p.entropy,
+        old_approx_kl: p.old_approx_kl,
+        approx_kl: p.approx_kl,
+        clipfrac: p.clipfrac,
     }
 }

@@ -85,6 +85,21 @@ impl Mlp {
         Self { layers, activation }
     }
 
+    /// New handles to the same layer tensors (same parameters, same gradients).
+    fn shallow_clone(&self) -> Self {
+        Self {
+            layers: self
+                .layers
+                .iter()
+                .map(|l| Dense {
+                    w: l.w.shallow_clone(),
+                    b: l.b.shallow_clone(),
+                })
+                .collect(),
+            activation: self.activation,
+        }
+    }
+
     fn forward(&self, x: &Tensor) -> Tensor {
         let last = self.layers.len() - 1;
         let mut h = x.shallow_clone();
@@ -99,6 +114,18 @@ impl Mlp {
             }
         }
         h
+    }
+}
+
+/// The critic of a [`Policy`] as new handles to its tensors: a thread of its own can evaluate
+/// and differentiate it while another works on the actor, since the two share no parameters.
+#[derive(Debug)]
+pub(crate) struct Critic(Mlp);
+
+impl Critic {
+    /// As [`Policy::value`].
+    pub(crate) fn value(&self, obs: &Tensor) -> Tensor {
+        self.0.forward(obs).squeeze_dim(-1)
     }
 }
 
@@ -209,6 +236,11 @@ impl Policy {
     /// Actor means for normalised observations `[batch, obs_dim]`.
     pub(crate) fn actor_mean(&self, obs: &Tensor) -> Tensor {
         self.actor.forward(obs)
+    }
+
+    /// The critic, for another thread ([`Critic`]).
+    pub(crate) fn critic_handle(&self) -> Critic {
+        Critic(self.critic.shallow_clone())
     }
 
     /// Critic values `[batch]` for normalised observations `[batch, obs_dim]`.

@@ -1,6 +1,8 @@
 //! [`Ppo`]: rollout collection and the clipped-surrogate update.
 
 use std::path::Path;
+use std::sync::mpsc;
+use std::thread::Scope;
 use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
@@ -10,10 +12,12 @@ use tch::{Kind, Tensor};
 
 use crate::adam::FlatAdam;
 use crate::gae::{GaeInput, compute_gae};
-use crate::loss::{LossCoefs, LossInputs, gaussian_entropy, gaussian_log_prob, ppo_loss};
+use crate::loss::{
+    LossCoefs, LossInputs, gaussian_entropy, gaussian_log_prob, policy_part, ppo_loss, value_part,
+};
 use crate::metrics::names;
 use crate::normalize::RewardScaler;
-use crate::policy::Progress;
+use crate::policy::{Critic, Progress};
 use crate::{EnvDims, Metrics, Policy, PpoConfig, PpoDerived, PpoError, StepBatch, VecEnv};
 
 /// Stream offset so the trainer's sampling RNG differs from the weight-init RNG.
@@ -91,7 +95,7 @@ struct Scratch {
 ///
 /// All randomness (weight init, action noise, minibatch order) comes from generators seeded
 /// with `seed`, not from libtorch's global one; with `torch-threads = 1`, the same seed and the
-/// same env give bit-identical runs.
+/// same env give bit-identical runs, with `update-threads` 1 or 2 alike.
 #[derive(Debug)]
 pub struct Ppo {
     cfg: PpoConfig,
@@ -475,20 +479,12 @@ impl Ppo {
             .cfg
             .learning_rate_at(self.iteration, self.derived.num_iterations);
         self.opt.set_lr(lr);
-        let (od, ad) = (self.dims.obs_dim as i64, self.dims.action_dim as i64);
         let r = &self.roll;
         let mut idx: Vec<i64> = (0..r.mask.len())
             .filter(|&k| r.mask[k])
             .map(|k| k as i64)
             .collect();
         let ev = explained_variance(&idx, &r.values, &r.returns);
-        let b = r.mask.len() as i64;
-        let b_obs = Tensor::from_slice(&r.obs).view([b, od]);
-        let b_act = Tensor::from_slice(&r.actions).view([b, ad]);
-        let b_logp = Tensor::from_slice(&r.log_probs);
-        let b_val = Tensor::from_slice(&r.values);
-        let b_adv = Tensor::from_slice(&r.advantages);
-        let b_ret = Tensor::from_slice(&r.returns);
         let coefs = LossCoefs {
             clip_coef: self.cfg.clip_coef,
             clip_vloss: self.cfg.clip_vloss,
@@ -499,70 +495,63 @@ impl Ppo {
         let num_mb = self.cfg.num_minibatches.min(idx.len() / 2);
         let mut acc = [0.0f64; 7];
         let (mut steps, mut skipped, mut epochs) = (0u64, 0u64, 0u64);
-        if num_mb > 0 {
-            for _ in 0..self.cfg.update_epochs {
-                shuffle(&mut idx, &mut self.rng);
+        let Self {
+            cfg,
+            dims,
+            policy,
+            opt,
+            rng,
+            roll,
+            iteration,
+            ..
+        } = self;
+        let (cfg, iteration) = (&*cfg, *iteration);
+        let batch = Batch::new(roll, *dims);
+        std::thread::scope(|scope| -> Result<(), PpoError> {
+            let critic = (cfg.update_threads > 1 && num_mb > 0)
+                .then(|| CriticThread::spawn(scope, policy.critic_handle(), &batch, coefs));
+            if num_mb == 0 {
+                return Ok(());
+            }
+            for _ in 0..cfg.update_epochs {
+                shuffle(&mut idx, rng);
                 let mut last_kl = 0.0;
                 for j in 0..num_mb {
                     let lo = j * idx.len() / num_mb;
                     let hi = (j + 1) * idx.len() / num_mb;
-                    let mb = Tensor::from_slice(&idx[lo..hi]);
-                    let obs = b_obs.index_select(0, &mb);
-                    let mean = self.policy.actor_mean(&obs);
-                    let new_logp =
-                        gaussian_log_prob(&mean, &self.policy.log_std, &b_act.index_select(0, &mb));
-                    let entropy = gaussian_entropy(&self.policy.log_std, (hi - lo) as i64);
-                    let new_v = self.policy.value(&obs);
-                    let loss = ppo_loss(
-                        &LossInputs {
-                            new_log_prob: &new_logp,
-                            old_log_prob: &b_logp.index_select(0, &mb),
-                            entropy: &entropy,
-                            new_value: &new_v,
-                            old_value: &b_val.index_select(0, &mb),
-                            advantages: &b_adv.index_select(0, &mb),
-                            returns: &b_ret.index_select(0, &mb),
-                        },
-                        &coefs,
-                    );
-                    last_kl = loss.approx_kl;
-                    self.opt.zero_grad();
-                    let total = loss.total.double_value(&[]);
-                    let grad_norm = if total.is_finite() {
-                        loss.total.backward();
-                        self.opt.clip_grad_norm(self.cfg.max_grad_norm)
+                    let mb = &idx[lo..hi];
+                    opt.zero_grad();
+                    let out = match &critic {
+                        None => minibatch_grad(policy, &batch, mb, &coefs),
+                        Some(c) => split_minibatch_grad(policy, &batch, mb, &coefs, c)?,
+                    };
+                    last_kl = out.stats[4];
+                    let grad_norm = if out.finite {
+                        opt.clip_grad_norm(cfg.max_grad_norm)
                     } else {
                         f64::NAN
                     };
                     if !grad_norm.is_finite() {
-                        self.opt.zero_grad();
+                        opt.zero_grad();
                         skipped += 1;
                         continue;
                     }
-                    self.opt.step();
+                    opt.step();
                     steps += 1;
-                    for (a, v) in acc.iter_mut().zip([
-                        loss.value_loss,
-                        loss.policy_loss,
-                        loss.entropy,
-                        loss.old_approx_kl,
-                        loss.approx_kl,
-                        loss.clipfrac,
-                        grad_norm,
-                    ]) {
+                    for (a, v) in acc.iter_mut().zip(out.stats.into_iter().chain([grad_norm])) {
                         *a += v;
                     }
                 }
                 epochs += 1;
-                if let Some(kl) = self.cfg.target_kl.filter(|&kl| last_kl > kl) {
+                if let Some(kl) = cfg.target_kl.filter(|&kl| last_kl > kl) {
                     log::debug!(
-                        "iteration {}: approx_kl {last_kl:.4} > target-kl {kl} after epoch {epochs}",
-                        self.iteration
+                        "iteration {iteration}: approx_kl {last_kl:.4} > target-kl {kl} after epoch {epochs}"
                     );
                     break;
                 }
             }
-        }
+            Ok(())
+        })?;
         let mut m = Metrics::new();
         m.push(names::GLOBAL_STEP, self.global_step as f64);
         m.push(names::LEARNING_RATE, lr);
@@ -632,6 +621,164 @@ impl Ppo {
         self.collect(env)?;
         self.update()
     }
+}
+
+/// One update's rollout as tensors, `[batch, ..]` in rollout order.
+struct Batch {
+    obs: Tensor,
+    act: Tensor,
+    logp: Tensor,
+    val: Tensor,
+    adv: Tensor,
+    ret: Tensor,
+}
+
+impl Batch {
+    fn new(r: &Rollout, dims: EnvDims) -> Self {
+        let b = r.mask.len() as i64;
+        Self {
+            obs: Tensor::from_slice(&r.obs).view([b, dims.obs_dim as i64]),
+            act: Tensor::from_slice(&r.actions).view([b, dims.action_dim as i64]),
+            logp: Tensor::from_slice(&r.log_probs),
+            val: Tensor::from_slice(&r.values),
+            adv: Tensor::from_slice(&r.advantages),
+            ret: Tensor::from_slice(&r.returns),
+        }
+    }
+}
+
+/// What one minibatch gave: value loss, policy loss, entropy, old and new approximate KL and
+/// clip fraction (means over its transitions), and whether its loss was finite (only then was
+/// its gradient accumulated).
+struct MinibatchOut {
+    stats: [f64; 6],
+    finite: bool,
+}
+
+/// Accumulates the gradient of the PPO loss over the transitions `idx` into `policy`'s
+/// parameters (nothing when the loss is not finite), on this thread.
+fn minibatch_grad(policy: &Policy, batch: &Batch, idx: &[i64], coefs: &LossCoefs) -> MinibatchOut {
+    let mb = Tensor::from_slice(idx);
+    let obs = batch.obs.index_select(0, &mb);
+    let mean = policy.actor_mean(&obs);
+    let new_logp = gaussian_log_prob(&mean, &policy.log_std, &batch.act.index_select(0, &mb));
+    let entropy = gaussian_entropy(&policy.log_std, idx.len() as i64);
+    let new_v = policy.value(&obs);
+    let loss = ppo_loss(
+        &LossInputs {
+            new_log_prob: &new_logp,
+            old_log_prob: &batch.logp.index_select(0, &mb),
+            entropy: &entropy,
+            new_value: &new_v,
+            old_value: &batch.val.index_select(0, &mb),
+            advantages: &batch.adv.index_select(0, &mb),
+            returns: &batch.ret.index_select(0, &mb),
+        },
+        coefs,
+    );
+    let finite = loss.total.double_value(&[]).is_finite();
+    if finite {
+        loss.total.backward();
+    }
+    MinibatchOut {
+        stats: [
+            loss.value_loss,
+            loss.policy_loss,
+            loss.entropy,
+            loss.old_approx_kl,
+            loss.approx_kl,
+            loss.clipfrac,
+        ],
+        finite,
+    }
+}
+
+/// The thread that differentiates the critic's part of each minibatch's loss while the
+/// trainer's thread does the actor's (`update-threads = 2`); it lives for one update.
+struct CriticThread {
+    jobs: mpsc::Sender<Vec<i64>>,
+    /// The value loss and whether it was finite.
+    done: mpsc::Receiver<(f64, bool)>,
+}
+
+impl CriticThread {
+    fn spawn<'scope>(
+        scope: &'scope Scope<'scope, '_>,
+        critic: Critic,
+        batch: &Batch,
+        coefs: LossCoefs,
+    ) -> Self {
+        let (obs, val, ret) = (
+            batch.obs.shallow_clone(),
+            batch.val.shallow_clone(),
+            batch.ret.shallow_clone(),
+        );
+        let (jobs, job_rx) = mpsc::channel::<Vec<i64>>();
+        let (done_tx, done) = mpsc::channel();
+        scope.spawn(move || {
+            for idx in job_rx {
+                let mb = Tensor::from_slice(&idx);
+                let new_v = critic.value(&obs.index_select(0, &mb));
+                let v = value_part(
+                    &new_v,
+                    &val.index_select(0, &mb),
+                    &ret.index_select(0, &mb),
+                    &coefs,
+                );
+                let finite = v.total.double_value(&[]).is_finite();
+                if finite {
+                    v.total.backward();
+                }
+                if done_tx.send((v.value_loss, finite)).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { jobs, done }
+    }
+}
+
+/// [`minibatch_grad`] with the critic's part on `critic`'s thread: the same operations on each
+/// network, so the same gradient, bit for bit.
+fn split_minibatch_grad(
+    policy: &Policy,
+    batch: &Batch,
+    idx: &[i64],
+    coefs: &LossCoefs,
+    critic: &CriticThread,
+) -> Result<MinibatchOut, PpoError> {
+    critic
+        .jobs
+        .send(idx.to_vec())
+        .map_err(|_| PpoError::UpdateThread)?;
+    let mb = Tensor::from_slice(idx);
+    let obs = batch.obs.index_select(0, &mb);
+    let mean = policy.actor_mean(&obs);
+    let new_logp = gaussian_log_prob(&mean, &policy.log_std, &batch.act.index_select(0, &mb));
+    let entropy = gaussian_entropy(&policy.log_std, idx.len() as i64);
+    let p = policy_part(
+        &new_logp,
+        &batch.logp.index_select(0, &mb),
+        &entropy,
+        &batch.adv.index_select(0, &mb),
+        coefs,
+    );
+    let finite = p.total.double_value(&[]).is_finite();
+    if finite {
+        p.total.backward();
+    }
+    let (value_loss, value_finite) = critic.done.recv().map_err(|_| PpoError::UpdateThread)?;
+    Ok(MinibatchOut {
+        stats: [
+            value_loss,
+            p.policy_loss,
+            p.entropy,
+            p.old_approx_kl,
+            p.approx_kl,
+            p.clipfrac,
+        ],
+        finite: finite && value_finite,
+    })
 }
 
 /// Fisher-Yates shuffle driven by `rng`.
