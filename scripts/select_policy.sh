@@ -2,8 +2,8 @@
 # The rule that picks the bundled policy among training runs (docs/results.md, "Which seed"):
 # the best mean hold-test success over λ = 0.5, 0.6, ..., 1.0 on the validation episodes
 # (seeds 2000-2009, never the report's 1000-1009), ties broken by the lower mean validation η.
-# Prints each run's figures and the choice; also the η without placement noise at λ 0.75
-# (the paper's case), which the rule does not look at.
+# Prints each run's figures and the choice. It evaluates no case of the report, so that the
+# choice cannot lean on them.
 #
 # Usage: scripts/select_policy.sh RUN_DIR [RUN_DIR ...]
 set -euo pipefail
@@ -15,22 +15,24 @@ if [[ $# -eq 0 ]]; then
     exit 2
 fi
 [[ -x "$vgrasp" ]] || { echo "$vgrasp: not built (cargo build --release -p vg-cli)" >&2; exit 1; }
+[[ -x "$python" ]] || { echo "$python: no Python (run scripts/setup.sh, or set VGRASP_PYTHON)" >&2; exit 1; }
+for run in "$@"; do
+    [[ -f "$run/policy.json" ]] || { echo "$run: no policy.json" >&2; exit 1; }
+done
 lambdas=(0.5 0.6 0.7 0.8 0.9 1.0)
 rows=()
 for run in "$@"; do
-    [[ -f "$run/policy.json" ]] || { echo "$run: no policy.json" >&2; exit 1; }
     evals=()
     for l in "${lambdas[@]}"; do
         evals+=("$("$vgrasp" eval -q --run "$run" --lambda "$l" --seed 2000 --episodes 10 --json)")
     done
-    exact="$("$vgrasp" eval -q --run "$run" --lambda 0.75 --seed 1000 --jitter 0 --episodes 1 --json)"
-    rows+=("$("$python" - "$run" "$exact" "${evals[@]}" <<'PY'
+    rows+=("$("$python" - "$run" "${evals[@]}" <<'PY'
 import json, sys
-run, exact, evals = sys.argv[1], json.loads(sys.argv[2]), [json.loads(e) for e in sys.argv[3:]]
+run, evals = sys.argv[1], [json.loads(e) for e in sys.argv[2:]]
 h = [e["hold_success"] for e in evals]
 eta = [e["eta"] for e in evals]
 print(json.dumps({"run": run, "hold": sum(h) / len(h), "eta": sum(eta) / len(eta), "holds": h,
-                  "etas": eta, "exact_sim": exact["sim"], "exact_eta": exact["eta"]}))
+                  "etas": eta}))
 PY
 )")
 done
@@ -41,8 +43,7 @@ def pct(xs, d):
     return ", ".join(f"{100 * x:.{d}f}" for x in xs)
 for r in rows:
     print(f"{r['run']}: validation hold {100 * r['hold']:.1f}% ({pct(r['holds'], 0)}), "
-          f"η {100 * r['eta']:.2f}% ({pct(r['etas'], 1)}); λ 0.75 without noise: "
-          f"Sim {100 * r['exact_sim']:.2f}%, η {100 * r['exact_eta']:.2f}%")
+          f"η {100 * r['eta']:.2f}% ({pct(r['etas'], 1)})")
 best = min(rows, key=lambda r: (-round(r["hold"], 9), r["eta"]))
 print(f"chosen: {best['run']}")
 PY

@@ -496,6 +496,58 @@ fn bench_train_reports_our_throughput() {
     );
 }
 
+/// `bench train --sb3` runs the anchor's script in the same invocation and divides by its rate;
+/// the script's own printing goes to stderr, so `--json` stays one JSON object on stdout.
+#[test]
+fn bench_train_against_a_stand_in_sb3_keeps_stdout_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let anchor = dir.path().join("anchor");
+    std::fs::create_dir(&anchor).unwrap();
+    std::fs::write(anchor.join("hand.xml"), "<mujoco/>").unwrap();
+    std::fs::write(anchor.join("gym_env.py"), "").unwrap();
+    std::fs::write(
+        anchor.join("bench_sb3.py"),
+        "import json, sys\n\
+         a = sys.argv\n\
+         assert a[1] == 'ppo' and a[a.index('--timesteps') + 1] == '2048', a\n\
+         print('progress the anchor prints')\n\
+         json.dump({'results': {'env_steps_per_s': 1000.0}}, open(a[a.index('--json') + 1], 'w'))\n",
+    )
+    .unwrap();
+    let venv = root().join(".venv/bin/python");
+    let python = if venv.is_file() {
+        venv.to_string_lossy().to_string()
+    } else {
+        "python3".to_string()
+    };
+    let out = crate::vgrasp(
+        dir.path(),
+        &[
+            "bench",
+            "train",
+            "--steps",
+            "1440",
+            "--agents",
+            "8",
+            "--sb3",
+            &anchor.to_string_lossy(),
+            "--sb3-steps",
+            "2048",
+            "--python",
+            &python,
+            "--json",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("progress the anchor prints"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)));
+    let ours = v["ours_env_steps_per_second"].as_f64().unwrap();
+    assert_eq!(v["sb3_env_steps_per_second"].as_f64(), Some(1000.0));
+    assert!((v["ratio"].as_f64().unwrap() - ours / 1000.0).abs() < 1e-9);
+}
+
 /// docs/results.md was made with the bundled policy: `vgrasp eval --seed 1000` (the seed of
 /// the experiment's evaluations) gives its figures back.
 #[test]

@@ -640,6 +640,8 @@ pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
             .arg(args.sb3_steps.to_string())
             .arg("--json")
             .arg(&json)
+            // its progress lines go to our stderr: stdout carries only our report (`--json`)
+            .stdout(std::io::stderr())
             .status()
             .with_context(|| format!("cannot run {}", args.python))?;
         anyhow::ensure!(status.success(), "bench_sb3.py failed: {status}");

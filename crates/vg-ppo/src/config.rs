@@ -296,6 +296,16 @@ mod tests {
         assert!(toml::from_str::<PpoConfig>("lerning-rate = 1e-3\n").is_err());
         let round: PpoConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
         assert_eq!(round, c);
+        // update-threads is written only when it is not the default 1, so files from before it
+        // existed read the same
+        assert!(!toml::to_string(&c).unwrap().contains("update-threads"));
+        let two = PpoConfig {
+            update_threads: 2,
+            ..c
+        };
+        let text = toml::to_string(&two).unwrap();
+        assert!(text.contains("update-threads = 2"), "{text}");
+        assert_eq!(toml::from_str::<PpoConfig>(&text).unwrap(), two);
     }
 
     #[test]

@@ -79,7 +79,7 @@ pub struct PpoLoss {
 
 /// The actor's share of [`ppo_loss`]: the clipped surrogate and the entropy bonus.
 #[derive(Debug)]
-pub struct PolicyPart {
+pub(crate) struct PolicyPart {
     /// `policy_loss - ent_coef * entropy`, a scalar with gradient (to the actor only).
     pub total: Tensor,
     /// As [`PpoLoss::policy_loss`].
@@ -96,7 +96,7 @@ pub struct PolicyPart {
 
 /// The critic's share of [`ppo_loss`].
 #[derive(Debug)]
-pub struct ValuePart {
+pub(crate) struct ValuePart {
     /// `vf_coef * value_loss`, a scalar with gradient (to the critic only).
     pub total: Tensor,
     /// As [`PpoLoss::value_loss`].
@@ -106,7 +106,7 @@ pub struct ValuePart {
 /// The actor's terms of [`ppo_loss`] (its inputs of the same names). The actor and the critic
 /// share no parameters, so the two parts can be differentiated apart (on two threads) and give
 /// the gradient of the whole loss.
-pub fn policy_part(
+pub(crate) fn policy_part(
     new_log_prob: &Tensor,
     old_log_prob: &Tensor,
     entropy: &Tensor,
@@ -148,7 +148,7 @@ pub fn policy_part(
 }
 
 /// The critic's term of [`ppo_loss`] (its inputs of the same names).
-pub fn value_part(
+pub(crate) fn value_part(
     new_value: &Tensor,
     old_value: &Tensor,
     returns: &Tensor,
@@ -168,8 +168,9 @@ pub fn value_part(
     }
 }
 
-/// cleanrl's PPO loss for one minibatch, with `ρ = exp(new_log_prob - old_log_prob)`:
-/// [`policy_part`] plus [`value_part`].
+/// cleanrl's PPO loss for one minibatch, with `ρ = exp(new_log_prob - old_log_prob)`: the
+/// actor's terms plus the critic's (computed apart, so the trainer can differentiate them on
+/// two threads).
 ///
 /// When `norm_adv`, advantages become `(A - mean A) / (std A + 1e-8)` with the unbiased std
 /// (PyTorch's default), so a minibatch needs at least 2 samples.

@@ -123,7 +123,7 @@ impl Mlp {
 pub(crate) struct Critic(Mlp);
 
 impl Critic {
-    /// As [`Policy::value`].
+    /// Values `[batch]` for normalised observations `[batch, obs_dim]`.
     pub(crate) fn value(&self, obs: &Tensor) -> Tensor {
         self.0.forward(obs).squeeze_dim(-1)
     }
@@ -139,7 +139,7 @@ impl Critic {
 pub struct Policy {
     pub(crate) vs: nn::VarStore,
     actor: Mlp,
-    critic: Mlp,
+    critic: Critic,
     pub(crate) log_std: Tensor,
     pub(crate) obs_rms: RunningMeanStd,
     pub(crate) return_rms: RunningMeanStd,
@@ -193,7 +193,7 @@ impl Policy {
         Self {
             vs,
             actor,
-            critic,
+            critic: Critic(critic),
             log_std,
             obs_rms: RunningMeanStd::new(obs_dim),
             return_rms: RunningMeanStd::new(1),
@@ -238,14 +238,19 @@ impl Policy {
         self.actor.forward(obs)
     }
 
-    /// The critic, for another thread ([`Critic`]).
+    /// The critic.
+    pub(crate) fn critic(&self) -> &Critic {
+        &self.critic
+    }
+
+    /// The critic as new handles to its tensors, for another thread ([`Critic`]).
     pub(crate) fn critic_handle(&self) -> Critic {
-        Critic(self.critic.shallow_clone())
+        Critic(self.critic.0.shallow_clone())
     }
 
     /// Critic values `[batch]` for normalised observations `[batch, obs_dim]`.
     pub(crate) fn value(&self, obs: &Tensor) -> Tensor {
-        self.critic.forward(obs).squeeze_dim(-1)
+        self.critic.value(obs)
     }
 
     /// Normalises raw observations with the frozen statistics (identity clip when

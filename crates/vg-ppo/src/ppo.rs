@@ -2,7 +2,7 @@
 
 use std::path::Path;
 use std::sync::mpsc;
-use std::thread::Scope;
+use std::thread::{Scope, ScopedJoinHandle};
 use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
@@ -13,7 +13,7 @@ use tch::{Kind, Tensor};
 use crate::adam::FlatAdam;
 use crate::gae::{GaeInput, compute_gae};
 use crate::loss::{
-    LossCoefs, LossInputs, gaussian_entropy, gaussian_log_prob, policy_part, ppo_loss, value_part,
+    LossCoefs, PolicyPart, ValuePart, gaussian_entropy, gaussian_log_prob, policy_part, value_part,
 };
 use crate::metrics::names;
 use crate::normalize::RewardScaler;
@@ -508,7 +508,7 @@ impl Ppo {
         let (cfg, iteration) = (&*cfg, *iteration);
         let batch = Batch::new(roll, *dims);
         std::thread::scope(|scope| -> Result<(), PpoError> {
-            let critic = (cfg.update_threads > 1 && num_mb > 0)
+            let mut critic = (cfg.update_threads > 1)
                 .then(|| CriticThread::spawn(scope, policy.critic_handle(), &batch, coefs));
             if num_mb == 0 {
                 return Ok(());
@@ -521,11 +521,11 @@ impl Ppo {
                     let hi = (j + 1) * idx.len() / num_mb;
                     let mb = &idx[lo..hi];
                     opt.zero_grad();
-                    let out = match &critic {
+                    let out = match &mut critic {
                         None => minibatch_grad(policy, &batch, mb, &coefs),
                         Some(c) => split_minibatch_grad(policy, &batch, mb, &coefs, c)?,
                     };
-                    last_kl = out.stats[4];
+                    last_kl = out.policy.approx_kl;
                     let grad_norm = if out.finite {
                         opt.clip_grad_norm(cfg.max_grad_norm)
                     } else {
@@ -538,7 +538,10 @@ impl Ppo {
                     }
                     opt.step();
                     steps += 1;
-                    for (a, v) in acc.iter_mut().zip(out.stats.into_iter().chain([grad_norm])) {
+                    for (a, v) in acc
+                        .iter_mut()
+                        .zip(out.stats().into_iter().chain([grad_norm]))
+                    {
                         *a += v;
                     }
                 }
@@ -647,12 +650,71 @@ impl Batch {
     }
 }
 
-/// What one minibatch gave: value loss, policy loss, entropy, old and new approximate KL and
-/// clip fraction (means over its transitions), and whether its loss was finite (only then was
-/// its gradient accumulated).
+/// What one minibatch gave (means over its transitions), and whether its loss was finite
+/// (only then was its gradient kept).
 struct MinibatchOut {
-    stats: [f64; 6],
+    policy: PolicyPart,
+    value_loss: f64,
     finite: bool,
+}
+
+impl MinibatchOut {
+    /// Value loss, policy loss, entropy, old and new approximate KL, clip fraction.
+    fn stats(&self) -> [f64; 6] {
+        let p = &self.policy;
+        [
+            self.value_loss,
+            p.policy_loss,
+            p.entropy,
+            p.old_approx_kl,
+            p.approx_kl,
+            p.clipfrac,
+        ]
+    }
+}
+
+/// The actor's part of the loss ([`policy_part`]) over the transitions `mb` of `batch`, whose
+/// normalised observations are `obs`.
+fn actor_loss(
+    policy: &Policy,
+    batch: &Batch,
+    mb: &Tensor,
+    obs: &Tensor,
+    coefs: &LossCoefs,
+) -> PolicyPart {
+    let mean = policy.actor_mean(obs);
+    let new_logp = gaussian_log_prob(&mean, &policy.log_std, &batch.act.index_select(0, mb));
+    let entropy = gaussian_entropy(&policy.log_std, mb.size()[0]);
+    policy_part(
+        &new_logp,
+        &batch.logp.index_select(0, mb),
+        &entropy,
+        &batch.adv.index_select(0, mb),
+        coefs,
+    )
+}
+
+/// The critic's part of the loss ([`value_part`]) over the transitions `mb`, whose normalised
+/// observations are `obs`, from the rollout's values `val` and returns `ret`.
+fn critic_loss(
+    critic: &Critic,
+    obs: &Tensor,
+    val: &Tensor,
+    ret: &Tensor,
+    mb: &Tensor,
+    coefs: &LossCoefs,
+) -> ValuePart {
+    value_part(
+        &critic.value(obs),
+        &val.index_select(0, mb),
+        &ret.index_select(0, mb),
+        coefs,
+    )
+}
+
+/// The scalar value of a 0-dimensional f32 loss.
+fn scalar(t: &Tensor) -> f32 {
+    t.double_value(&[]) as f32
 }
 
 /// Accumulates the gradient of the PPO loss over the transitions `idx` into `policy`'s
@@ -660,49 +722,32 @@ struct MinibatchOut {
 fn minibatch_grad(policy: &Policy, batch: &Batch, idx: &[i64], coefs: &LossCoefs) -> MinibatchOut {
     let mb = Tensor::from_slice(idx);
     let obs = batch.obs.index_select(0, &mb);
-    let mean = policy.actor_mean(&obs);
-    let new_logp = gaussian_log_prob(&mean, &policy.log_std, &batch.act.index_select(0, &mb));
-    let entropy = gaussian_entropy(&policy.log_std, idx.len() as i64);
-    let new_v = policy.value(&obs);
-    let loss = ppo_loss(
-        &LossInputs {
-            new_log_prob: &new_logp,
-            old_log_prob: &batch.logp.index_select(0, &mb),
-            entropy: &entropy,
-            new_value: &new_v,
-            old_value: &batch.val.index_select(0, &mb),
-            advantages: &batch.adv.index_select(0, &mb),
-            returns: &batch.ret.index_select(0, &mb),
-        },
-        coefs,
-    );
-    let finite = loss.total.double_value(&[]).is_finite();
+    let p = actor_loss(policy, batch, &mb, &obs, coefs);
+    let v = critic_loss(policy.critic(), &obs, &batch.val, &batch.ret, &mb, coefs);
+    // `ppo_loss`'s total: the same sum, so the same gradient as before the parts were split
+    let total = &p.total + &v.total;
+    let finite = scalar(&total).is_finite();
     if finite {
-        loss.total.backward();
+        total.backward();
     }
     MinibatchOut {
-        stats: [
-            loss.value_loss,
-            loss.policy_loss,
-            loss.entropy,
-            loss.old_approx_kl,
-            loss.approx_kl,
-            loss.clipfrac,
-        ],
+        policy: p,
+        value_loss: v.value_loss,
         finite,
     }
 }
 
 /// The thread that differentiates the critic's part of each minibatch's loss while the
 /// trainer's thread does the actor's (`update-threads = 2`); it lives for one update.
-struct CriticThread {
+struct CriticThread<'scope> {
     jobs: mpsc::Sender<Vec<i64>>,
-    /// The value loss and whether it was finite.
-    done: mpsc::Receiver<(f64, bool)>,
+    /// The value loss and the critic's part of the total.
+    done: mpsc::Receiver<(f64, f32)>,
+    handle: Option<ScopedJoinHandle<'scope, ()>>,
 }
 
-impl CriticThread {
-    fn spawn<'scope>(
+impl<'scope> CriticThread<'scope> {
+    fn spawn(
         scope: &'scope Scope<'scope, '_>,
         critic: Critic,
         batch: &Batch,
@@ -715,69 +760,61 @@ impl CriticThread {
         );
         let (jobs, job_rx) = mpsc::channel::<Vec<i64>>();
         let (done_tx, done) = mpsc::channel();
-        scope.spawn(move || {
+        let handle = scope.spawn(move || {
             for idx in job_rx {
                 let mb = Tensor::from_slice(&idx);
-                let new_v = critic.value(&obs.index_select(0, &mb));
-                let v = value_part(
-                    &new_v,
-                    &val.index_select(0, &mb),
-                    &ret.index_select(0, &mb),
-                    &coefs,
-                );
-                let finite = v.total.double_value(&[]).is_finite();
-                if finite {
+                let v = critic_loss(&critic, &obs.index_select(0, &mb), &val, &ret, &mb, &coefs);
+                let total = scalar(&v.total);
+                if total.is_finite() {
                     v.total.backward();
                 }
-                if done_tx.send((v.value_loss, finite)).is_err() {
+                if done_tx.send((v.value_loss, total)).is_err() {
                     break;
                 }
             }
         });
-        Self { jobs, done }
+        Self {
+            jobs,
+            done,
+            handle: Some(handle),
+        }
+    }
+
+    /// The thread stopped before answering: it panicked. Joins it, so that the panic becomes
+    /// this error instead of the scope's.
+    fn stopped(&mut self) -> PpoError {
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+        PpoError::UpdateThread
     }
 }
 
 /// [`minibatch_grad`] with the critic's part on `critic`'s thread: the same operations on each
-/// network, so the same gradient, bit for bit.
+/// network, so the same gradient, bit for bit, and the same skip rule (the parts' sum in f32).
 fn split_minibatch_grad(
     policy: &Policy,
     batch: &Batch,
     idx: &[i64],
     coefs: &LossCoefs,
-    critic: &CriticThread,
+    critic: &mut CriticThread<'_>,
 ) -> Result<MinibatchOut, PpoError> {
-    critic
-        .jobs
-        .send(idx.to_vec())
-        .map_err(|_| PpoError::UpdateThread)?;
+    if critic.jobs.send(idx.to_vec()).is_err() {
+        return Err(critic.stopped());
+    }
     let mb = Tensor::from_slice(idx);
-    let obs = batch.obs.index_select(0, &mb);
-    let mean = policy.actor_mean(&obs);
-    let new_logp = gaussian_log_prob(&mean, &policy.log_std, &batch.act.index_select(0, &mb));
-    let entropy = gaussian_entropy(&policy.log_std, idx.len() as i64);
-    let p = policy_part(
-        &new_logp,
-        &batch.logp.index_select(0, &mb),
-        &entropy,
-        &batch.adv.index_select(0, &mb),
-        coefs,
-    );
-    let finite = p.total.double_value(&[]).is_finite();
-    if finite {
+    let p = actor_loss(policy, batch, &mb, &batch.obs.index_select(0, &mb), coefs);
+    let actor_total = scalar(&p.total);
+    if actor_total.is_finite() {
         p.total.backward();
     }
-    let (value_loss, value_finite) = critic.done.recv().map_err(|_| PpoError::UpdateThread)?;
+    let Ok((value_loss, critic_total)) = critic.done.recv() else {
+        return Err(critic.stopped());
+    };
     Ok(MinibatchOut {
-        stats: [
-            value_loss,
-            p.policy_loss,
-            p.entropy,
-            p.old_approx_kl,
-            p.approx_kl,
-            p.clipfrac,
-        ],
-        finite: finite && value_finite,
+        policy: p,
+        value_loss,
+        finite: (actor_total + critic_total).is_finite(),
     })
 }
 

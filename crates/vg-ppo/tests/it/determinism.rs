@@ -49,13 +49,15 @@ fn two_update_threads_give_the_same_bits() {
 }
 
 #[test]
-fn update_threads_beyond_two_are_refused() {
-    let cfg = vg_ppo::PpoConfig {
-        update_threads: 3,
-        ..small_config()
-    };
-    let e = Ppo::new(cfg, EnvDims::of(&PointMass::new(4)), 1)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("`update-threads`"), "{e}");
+fn update_threads_other_than_one_or_two_are_refused() {
+    for n in [0, 3] {
+        let cfg = vg_ppo::PpoConfig {
+            update_threads: n,
+            ..small_config()
+        };
+        let e = Ppo::new(cfg, EnvDims::of(&PointMass::new(4)), 1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`update-threads`"), "{n}: {e}");
+    }
 }
