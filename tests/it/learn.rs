@@ -212,9 +212,7 @@ fn bench_physics_json() {
 #[test]
 fn bench_physics_alternates_with_one_mujoco_process() {
     let dir = tempfile::tempdir().unwrap();
-    let anchor = dir.path().join("anchor");
-    std::fs::create_dir(&anchor).unwrap();
-    std::fs::write(anchor.join("hand.xml"), "<mujoco/>").unwrap();
+    let anchor = stand_in_anchor(dir.path());
     let fake = |scenario_check: &str| {
         format!(
             "import time\n\
@@ -231,12 +229,7 @@ fn bench_physics_alternates_with_one_mujoco_process() {
         fake("assert name == 'contact', name"),
     )
     .unwrap();
-    let venv = root().join(".venv/bin/python");
-    let python = if venv.is_file() {
-        venv.to_string_lossy().to_string()
-    } else {
-        "python3".to_string()
-    };
+    let python = anchor_python();
     let anchor_arg = anchor.to_string_lossy().to_string();
     let args = [
         "bench",
@@ -289,6 +282,25 @@ fn bench_physics_alternates_with_one_mujoco_process() {
     .unwrap();
     let err = crate::fails(dir.path(), &args);
     assert!(err.contains("no such scenario here"), "{err}");
+}
+
+/// An empty stand-in for the MuJoCo anchor folder (`dir/anchor`, with a placeholder
+/// `hand.xml`); each test writes the anchor scripts it fakes.
+fn stand_in_anchor(dir: &std::path::Path) -> std::path::PathBuf {
+    let anchor = dir.join("anchor");
+    std::fs::create_dir(&anchor).unwrap();
+    std::fs::write(anchor.join("hand.xml"), "<mujoco/>").unwrap();
+    anchor
+}
+
+/// The Python that runs a stand-in anchor's scripts: the set-up's, else `python3`.
+fn anchor_python() -> String {
+    let venv = root().join(".venv/bin/python");
+    if venv.is_file() {
+        venv.to_string_lossy().to_string()
+    } else {
+        "python3".to_string()
+    }
 }
 
 fn metrics_steps(path: &std::path::Path) -> Vec<f64> {
@@ -501,9 +513,7 @@ fn bench_train_reports_our_throughput() {
 #[test]
 fn bench_train_against_a_stand_in_sb3_keeps_stdout_json() {
     let dir = tempfile::tempdir().unwrap();
-    let anchor = dir.path().join("anchor");
-    std::fs::create_dir(&anchor).unwrap();
-    std::fs::write(anchor.join("hand.xml"), "<mujoco/>").unwrap();
+    let anchor = stand_in_anchor(dir.path());
     std::fs::write(anchor.join("gym_env.py"), "").unwrap();
     std::fs::write(
         anchor.join("bench_sb3.py"),
@@ -514,12 +524,7 @@ fn bench_train_against_a_stand_in_sb3_keeps_stdout_json() {
          json.dump({'results': {'env_steps_per_s': 1000.0}}, open(a[a.index('--json') + 1], 'w'))\n",
     )
     .unwrap();
-    let venv = root().join(".venv/bin/python");
-    let python = if venv.is_file() {
-        venv.to_string_lossy().to_string()
-    } else {
-        "python3".to_string()
-    };
+    let python = anchor_python();
     let out = crate::vgrasp(
         dir.path(),
         &[

@@ -508,11 +508,11 @@ impl Ppo {
         let (cfg, iteration) = (&*cfg, *iteration);
         let batch = Batch::new(roll, *dims);
         std::thread::scope(|scope| -> Result<(), PpoError> {
-            let mut critic = (cfg.update_threads > 1)
-                .then(|| CriticThread::spawn(scope, policy.critic_handle(), &batch, coefs));
             if num_mb == 0 {
                 return Ok(());
             }
+            let mut critic = (cfg.update_threads > 1)
+                .then(|| CriticThread::spawn(scope, policy.critic_handle(), &batch, coefs));
             for _ in 0..cfg.update_epochs {
                 shuffle(&mut idx, rng);
                 let mut last_kl = 0.0;
