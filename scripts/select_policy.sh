@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The rule that picks the bundled policy among training runs (docs/results.md, "Which seed"):
 # the best mean hold-test success over λ = 0.5, 0.6, ..., 1.0 on the validation episodes
-# (seeds 2000-2009, never the report's 1000-1009), ties broken by the lower mean validation η.
+# (seeds 2000-2009, never the report's 1000-1009), ties broken by the higher mean grasp rate,
+# then by the lower mean validation η (over the sizes where some episode grasped; a run that
+# never grasps ranks last on it).
 # Prints each run's figures and the choice. It evaluates no case of the report, so that the
 # choice cannot lean on them.
 #
@@ -30,9 +32,11 @@ for run in "$@"; do
 import json, sys
 run, evals = sys.argv[1], [json.loads(e) for e in sys.argv[2:]]
 h = [e["hold_success"] for e in evals]
-eta = [e["eta"] for e in evals]
-print(json.dumps({"run": run, "hold": sum(h) / len(h), "eta": sum(eta) / len(eta), "holds": h,
-                  "etas": eta}))
+g = [e["grasp_rate"] for e in evals]
+eta = [e["eta"] for e in evals]  # null where no episode grasped
+known = [x for x in eta if x is not None]
+print(json.dumps({"run": run, "hold": sum(h) / len(h), "grasp": sum(g) / len(g),
+                  "eta": sum(known) / len(known) if known else None, "holds": h, "etas": eta}))
 PY
 )")
 done
@@ -40,10 +44,13 @@ done
 import json, sys
 rows = [json.loads(r) for r in sys.argv[1:]]
 def pct(xs, d):
-    return ", ".join(f"{100 * x:.{d}f}" for x in xs)
+    return ", ".join("–" if x is None else f"{100 * x:.{d}f}" for x in xs)
 for r in rows:
+    eta = "–" if r["eta"] is None else f"{100 * r['eta']:.2f}%"
     print(f"{r['run']}: validation hold {100 * r['hold']:.1f}% ({pct(r['holds'], 0)}), "
-          f"η {100 * r['eta']:.2f}% ({pct(r['etas'], 1)})")
-best = min(rows, key=lambda r: (-round(r["hold"], 9), r["eta"]))
+          f"grasp rate {100 * r['grasp']:.1f}%, η {eta} ({pct(r['etas'], 1)})")
+inf = float("inf")
+best = min(rows, key=lambda r: (-round(r["hold"], 9), -round(r["grasp"], 9),
+                                inf if r["eta"] is None else r["eta"]))
 print(f"chosen: {best['run']}")
 PY

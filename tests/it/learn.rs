@@ -91,11 +91,16 @@ fn train_then_eval_a_tiny_run() {
     assert_eq!(v["object"], "sphere");
     assert_eq!(v["lambda"], 0.3);
     assert_eq!(v["episodes"], 2);
-    for k in ["sim", "eta", "hold_success"] {
+    for k in ["sim", "grasp_rate", "hold_success"] {
         let x = v[k].as_f64().unwrap();
-        assert!(x.is_finite() && x >= 0.0, "{k} = {x}");
+        assert!((0.0..=1.0).contains(&x), "{k} = {x}");
     }
-    assert!(v["sim"].as_f64().unwrap() <= 1.0);
+    // η is null exactly when no episode grasped (all five tips in contact at once)
+    assert_eq!(
+        v["eta"].is_null(),
+        v["grasp_rate"].as_f64().unwrap() == 0.0,
+        "{v}"
+    );
 }
 
 #[test]
@@ -388,15 +393,22 @@ fn eval_baseline_and_jitter_make_different_episodes() {
     assert_eq!(v["policy"], "baseline: reference feedforward");
     // a small sphere leaves the reference free: its playback is the reference
     assert!(v["sim"].as_f64().unwrap() > 0.95, "{v}");
-    let etas: Vec<f64> = v["per_episode"]
-        .as_array()
-        .unwrap()
+    // ... and never closes on the 2.4 cm sphere: no episode grasps, so no η (not the last
+    // step's distance, which once read as "η met")
+    assert_eq!(v["grasp_rate"], 0.0, "{v}");
+    assert!(v["eta"].is_null(), "{v}");
+    let eps = v["per_episode"].as_array().unwrap();
+    assert!(
+        eps.iter()
+            .all(|e| e["eta"].is_null() && e["grasped"] == false)
+    );
+    let returns: Vec<f64> = eps
         .iter()
-        .map(|e| e["eta"].as_f64().unwrap())
+        .map(|e| e["episode_return"].as_f64().unwrap())
         .collect();
     assert!(
-        etas[0] != etas[1] || etas[1] != etas[2],
-        "jitter moves the object: {etas:?}"
+        returns[0] != returns[1] || returns[1] != returns[2],
+        "jitter moves the object: {returns:?}"
     );
     let v = run(&["--lambda", "0.3", "--jitter", "0"]);
     let eps = v["per_episode"].as_array().unwrap();
@@ -595,12 +607,26 @@ fn the_bundled_policy_reproduces_docs_results() {
         );
         let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         // libtorch's kernels may round differently on another CPU: a small tolerance
-        for (k, tol) in [("sim", 0.02), ("eta", 0.02), ("hold_success", 0.1)] {
-            let (g, w) = (got[k].as_f64().unwrap(), want[k].as_f64().unwrap());
-            assert!(
-                (g - w).abs() <= tol,
-                "{table}/{case} {k}: eval {g}, docs {w}"
+        for (k, tol) in [
+            ("sim", 0.02),
+            ("eta", 0.02),
+            ("grasp_rate", 0.1),
+            ("hold_success", 0.1),
+        ] {
+            // η is null in both or in neither (no episode grasped)
+            assert_eq!(
+                got[k].is_null(),
+                want[k].is_null(),
+                "{table}/{case} {k}: eval {}, docs {}",
+                got[k],
+                want[k]
             );
+            if let (Some(g), Some(w)) = (got[k].as_f64(), want[k].as_f64()) {
+                assert!(
+                    (g - w).abs() <= tol,
+                    "{table}/{case} {k}: eval {g}, docs {w}"
+                );
+            }
         }
     }
 }
@@ -681,8 +707,8 @@ fn resuming_a_run_with_older_metrics_columns_keeps_its_header() {
 }
 
 /// `scripts/select_policy.sh` applies docs/results.md's rule (best mean validation hold over
-/// λ 0.5-1.0, seeds 2000-2009), whatever order the runs come in, and gives the bundled policy's
-/// documented validation figures back.
+/// λ 0.5-1.0, seeds 2000-2009, then the grasp rate), whatever order the runs come in, and gives
+/// the bundled policy's documented validation figures back.
 #[test]
 fn select_policy_applies_the_documented_rule() {
     let dir = tempfile::tempdir().unwrap();
@@ -731,6 +757,14 @@ fn select_policy_applies_the_documented_rule() {
             .map(|x| x.parse::<f64>().unwrap())
             .collect()
     };
+    let grasp = |text: &str, run: &str| -> f64 {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{run}: validation hold ")))
+            .unwrap();
+        let rest = line.split_once("grasp rate ").unwrap().1;
+        rest.split_once('%').unwrap().0.parse().unwrap()
+    };
     for order in [["tiny", "bundled"], ["bundled", "tiny"]] {
         let out = script(&order);
         let text = String::from_utf8_lossy(&out.stdout).to_string();
@@ -740,21 +774,116 @@ fn select_policy_applies_the_documented_rule() {
             String::from_utf8_lossy(&out.stderr)
         );
         let (b, t) = (holds(&text, "bundled"), holds(&text, "tiny"));
-        // docs/results.md, "Which seed": seed 5 96.7% (80, 100, 100, 100, 100, 100%); a hold
-        // may flip on another CPU's rounding, as in the_bundled_policy_reproduces_docs_results
-        for (g, w) in b
-            .iter()
-            .zip([96.7, 80.0, 100.0, 100.0, 100.0, 100.0, 100.0])
-        {
+        let (bg, tg) = (grasp(&text, "bundled"), grasp(&text, "tiny"));
+        // docs/results.md, "Which seed": under the 2 s, 5 mm hold at the training solver the
+        // bundled policy holds in none (0, 0, 0, 0, 0, 0%) and grasps in 95% of the episodes; a
+        // hold may flip on another CPU's rounding, as in
+        // the_bundled_policy_reproduces_docs_results
+        for (g, w) in b.iter().zip([0.0; 7]) {
             assert!((g - w).abs() <= 10.0, "bundled holds {b:?}");
         }
+        assert!((bg - 95.0).abs() <= 10.0, "bundled grasp rate {bg}");
+        // the rule: the higher mean hold, then the higher grasp rate; under the strict hold an
+        // untrained run (the feedforward and noise) can out-hold the bundled policy, and then it
+        // is the one chosen: what the rule says, whatever the order
+        let want = if (t[0], tg) > (b[0], bg) {
+            "tiny"
+        } else {
+            "bundled"
+        };
         assert!(
-            t[0] < b[0],
-            "the untrained run holds {t:?}, the bundled {b:?}"
-        );
-        assert!(
-            text.trim_end().ends_with("chosen: bundled"),
-            "order {order:?}:\n{text}"
+            text.trim_end().ends_with(&format!("chosen: {want}")),
+            "order {order:?}: the untrained run holds {t:?} and grasps {tg}%, the bundled {b:?} and {bg}%\n{text}"
         );
     }
+}
+
+fn sha256_of(path: &std::path::Path) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(std::fs::read(path).unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A run trained on a reference of its own keeps a copy of it and its sha256 (in the folder and
+/// in policy.json), plays on it by default, refuses another unless asked, and checks no target
+/// it was not set for.
+#[test]
+fn a_run_remembers_the_reference_it_learnt_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let keypoints = root().join("assets/motions/pinch.keypoints.json");
+    ok(
+        d,
+        &[
+            "reconstruct",
+            &keypoints.to_string_lossy(),
+            "-o",
+            "pinch.json",
+        ],
+    );
+    let err = ok(
+        d,
+        &[
+            "train",
+            "--reference",
+            "pinch.json",
+            "--steps",
+            "720",
+            "--agents",
+            "8",
+            "--out",
+            "run",
+        ],
+    );
+    // the bundled [target] is for the bundled sphere grasp: none is checked, and it says so
+    assert!(
+        err.contains("no target is set for this reference") && !err.contains("first met"),
+        "{err}"
+    );
+    let own = sha256_of(&d.join("pinch.json"));
+    assert_eq!(
+        std::fs::read(d.join("run/reference.json")).unwrap(),
+        std::fs::read(d.join("pinch.json")).unwrap(),
+        "the run keeps a copy of its reference"
+    );
+    assert!(d.join("run/hand.toml").is_file());
+    let policy: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("run/policy.json")).unwrap()).unwrap();
+    assert_eq!(policy["metadata"]["reference-sha256"], own.as_str());
+    assert_eq!(policy["metadata"]["hand"], "normal");
+    assert!(policy["metadata"]["env"]["control-hz"].is_number());
+    let eval = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["eval", "--run", "run", "--episodes", "1", "--json"];
+        args.extend_from_slice(extra);
+        let out = crate::vgrasp(d, &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    // without --reference: the run's own
+    let v = eval(&[]);
+    assert_eq!(v["reference_sha256"], own.as_str(), "{v}");
+    assert!(v.get("other_reference").is_none(), "{v}");
+    // the bundled one is another reference: refused, naming the way round it
+    let bundled = root().join("assets/reference/sphere.json");
+    let b = bundled.to_string_lossy();
+    let e = fails(d, &["eval", "--run", "run", "--reference", &b]);
+    assert!(
+        e.contains("differs from the reference") && e.contains("--allow-other-reference"),
+        "{e}"
+    );
+    let v = eval(&["--reference", &b, "--allow-other-reference"]);
+    assert_eq!(v["other_reference"], true, "{v}");
+    assert_eq!(v["reference_sha256"], sha256_of(&bundled).as_str());
+    // a copy edited after training is caught
+    let mut text = std::fs::read_to_string(d.join("run/reference.json")).unwrap();
+    text.push('\n');
+    std::fs::write(d.join("run/reference.json"), text).unwrap();
+    let e = fails(d, &["eval", "--run", "run"]);
+    assert!(e.contains("changed after training"), "{e}");
 }

@@ -103,17 +103,19 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
     println!();
     println!(
         "{:<9} {:>14} {:>14} {:>10} {:>6} {:>8}",
-        "object", "Sim %", "eta %", "all tips", "hold", "pen mm"
+        "object", "Sim %", "eta %", "grasp", "hold", "pen mm"
     );
     for r in &rows {
         println!(
-            "{:<9} {:>6.2} ± {:<5.2} {:>6.2} ± {:<5.2} {:>9.0}% {:>5.0}% {:>8.2}",
+            "{:<9} {:>6.2} ± {:<5.2} {:>14} {:>9.0}% {:>5.0}% {:>8.2}",
             r.object,
             100.0 * r.sim,
             100.0 * r.sim_std,
-            100.0 * r.eta,
-            100.0 * r.eta_std,
-            100.0 * r.all_tips_rate,
+            r.eta.map_or_else(
+                || "–".to_string(),
+                |e| format!("{:.2} ± {:.2}", 100.0 * e, 100.0 * r.eta_std.unwrap_or(0.0))
+            ),
+            100.0 * r.grasp_rate,
             100.0 * r.hold_success,
             r.max_penetration_mm
         );

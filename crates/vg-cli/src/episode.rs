@@ -9,6 +9,7 @@ use vg_ppo::Policy;
 
 use crate::fsutil::read_toml;
 use crate::learn::{RunConfig, asset};
+use crate::provenance::{ChosenReference, PolicyMeta};
 
 /// The bundled default policy (trained on spheres; see assets/README.md).
 pub const DEFAULT_POLICY: &str = "assets/policy/sphere.json";
@@ -50,13 +51,34 @@ pub struct EpisodeRun {
 pub struct LoadedPolicy {
     /// The policy.
     pub policy: Policy,
-    /// Its run's settings (the defaults for a bare policy file).
+    /// Its run's settings (for a bare policy file: its sidecar, or the environment and hand it
+    /// records, or the bundled defaults).
     pub config: RunConfig,
     /// Where it came from.
     pub path: PathBuf,
+    /// What the policy file records of its training (reference digest, hand, env settings).
+    pub meta: Option<PolicyMeta>,
+    /// The run folder, for `--run`.
+    pub run: Option<PathBuf>,
 }
 
 impl LoadedPolicy {
+    /// The reference to play this policy on: `given` (refused when it is not the policy's own
+    /// unless `allow_other`), else the policy's own ([`crate::provenance::choose_reference`]).
+    pub fn reference(&self, given: Option<&Path>, allow_other: bool) -> Result<ChosenReference> {
+        let copy = self
+            .run
+            .as_ref()
+            .map(|r| r.join(crate::provenance::REFERENCE_FILE));
+        crate::provenance::choose_reference(
+            &self.path,
+            self.meta.as_ref(),
+            copy.as_deref(),
+            given,
+            allow_other,
+        )
+    }
+
     /// The policy as a [`Driver`], with its run's velocity scale.
     pub fn driver(&self) -> Driver<'_> {
         Driver::Policy {
@@ -80,22 +102,15 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
                     run.display()
                 );
             }
-            (run.join("policy.json"), read_toml::<RunConfig>(&cfg)?)
+            (run.join("policy.json"), Some(read_toml::<RunConfig>(&cfg)?))
         }
         (None, p) => {
             let path = p.map_or_else(|| asset(DEFAULT_POLICY), Path::to_path_buf);
             let side = path.with_extension("config.toml");
             let cfg = if side.is_file() {
-                read_toml::<RunConfig>(&side)?
+                Some(read_toml::<RunConfig>(&side)?)
             } else {
-                let default = asset(crate::learn::DEFAULT_CONFIG);
-                log::warn!(
-                    "{}: no {} beside it; using the environment settings of {}",
-                    path.display(),
-                    side.display(),
-                    default.display()
-                );
-                read_toml::<RunConfig>(&default)?
+                None
             };
             (path, cfg)
         }
@@ -103,16 +118,51 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
     if !path.is_file() {
         bail!("{}: no such policy file", path.display());
     }
-    let policy = Policy::load_for(&path, config.env.obs_dim(), ACT_DIM)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let policy = Policy::load(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let meta = PolicyMeta::of(&policy, &path)?;
+    let config = match (config, &meta) {
+        (Some(c), _) => c,
+        (None, Some(m)) => RunConfig {
+            hand: m.hand.clone(),
+            env: m.env.clone(),
+            ..read_toml::<RunConfig>(&asset(crate::learn::DEFAULT_CONFIG))?
+        },
+        (None, None) => {
+            let default = asset(crate::learn::DEFAULT_CONFIG);
+            log::warn!(
+                "{}: no {} beside it and no settings inside; using the environment settings of {}",
+                path.display(),
+                path.with_extension("config.toml").display(),
+                default.display()
+            );
+            read_toml::<RunConfig>(&default)?
+        }
+    };
+    for (what, expected, found) in [
+        ("obs_dim", config.env.obs_dim(), policy.obs_dim()),
+        ("action_dim", ACT_DIM, policy.action_dim()),
+    ] {
+        if expected != found {
+            let e = vg_ppo::PpoError::DimMismatch {
+                path: path.clone(),
+                what,
+                expected,
+                found,
+            };
+            bail!("{}: {e}", path.display());
+        }
+    }
     Ok(LoadedPolicy {
         policy,
         config,
         path,
+        meta,
+        run: run.map(Path::to_path_buf),
     })
 }
 
-/// Runs one episode from `reset(Some(seed))` to its end, then the 1 s hold test. With `record`,
+/// Runs one episode from `reset(Some(seed))` to its end, then the hold test
+/// ([`vg_env::HOLD_SECONDS`]). With `record`,
 /// keeps the scene at every step.
 pub fn run_episode(
     env: &mut GraspEnv,
@@ -151,7 +201,7 @@ pub fn run_episode(
             break info.episode.expect("a finished episode has its summary");
         }
     };
-    let hold = env.hold_test(1.0)?;
+    let hold = env.hold_test(vg_env::HOLD_SECONDS)?;
     Ok(EpisodeRun {
         info,
         hold,

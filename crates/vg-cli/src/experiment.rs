@@ -48,6 +48,10 @@ pub struct PaperArgs {
     /// Root seed of the training runs.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// More training seeds of `ours` (beside --seed): the headline rows (Tables 2-4) then also
+    /// give the mean ± std over all of them. Trained into RUNS/ours-sSEED.
+    #[arg(long, value_delimiter = ',')]
+    pub more_seeds: Vec<u64>,
     /// Evaluate the runs already in the runs folder (those with a policy.json) instead of
     /// training them again; their training time is read from their metrics.csv.
     #[arg(long)]
@@ -91,12 +95,68 @@ pub(crate) struct Row {
     /// anyway, or the caller did not ask for it).
     pub(crate) no_noise: Option<EvalSummary>,
     pub(crate) baseline: Option<EvalSummary>,
+    /// The same case over every training seed of `ours` (`--more-seeds`), when there are two or
+    /// more.
+    pub(crate) seeds: Option<AcrossSeeds>,
+}
+
+/// A case evaluated on several training seeds' policies: the mean and standard deviation over
+/// the runs of each run's mean.
+#[derive(Debug, Clone, Serialize)]
+pub(crate) struct AcrossSeeds {
+    pub(crate) runs: Vec<String>,
+    pub(crate) sim: [f64; 2],
+    /// Over the runs where some episode grasped (`eta_runs` of them); `None` when none did.
+    pub(crate) eta: Option<[f64; 2]>,
+    pub(crate) eta_runs: usize,
+    pub(crate) grasp_rate: [f64; 2],
+    pub(crate) hold: [f64; 2],
+}
+
+impl AcrossSeeds {
+    fn of(runs: Vec<String>, s: &[EvalSummary]) -> Self {
+        let ms = |f: &dyn Fn(&EvalSummary) -> f64| {
+            let (m, sd) = crate::learn::mean_std(&s.iter().map(f).collect::<Vec<_>>());
+            [m, sd]
+        };
+        let etas: Vec<f64> = s.iter().filter_map(|e| e.eta).collect();
+        AcrossSeeds {
+            runs,
+            sim: ms(&|e| e.sim),
+            eta: (!etas.is_empty()).then(|| {
+                let (m, sd) = crate::learn::mean_std(&etas);
+                [m, sd]
+            }),
+            eta_runs: etas.len(),
+            grasp_rate: ms(&|e| e.grasp_rate),
+            hold: ms(&|e| e.hold_success),
+        }
+    }
+
+    fn cell(&self) -> String {
+        let pm = |v: [f64; 2], d: usize| format!("{:.d$} ± {:.d$}", 100.0 * v[0], 100.0 * v[1]);
+        format!(
+            "{}% / {} / {}% / {}% ({} runs{})",
+            pm(self.sim, 1),
+            self.eta
+                .map_or("–".to_string(), |e| format!("{}%", pm(e, 2))),
+            pm(self.grasp_rate, 0),
+            pm(self.hold, 0),
+            self.runs.len(),
+            if self.eta_runs < self.runs.len() {
+                format!("; η over the {} that grasped", self.eta_runs)
+            } else {
+                String::new()
+            }
+        )
+    }
 }
 
 #[derive(Debug, Serialize)]
 struct Report {
     command: String,
     reference: String,
+    reference_sha256: String,
     policy: String,
     steps_per_run: Option<u64>,
     /// The evaluation episodes' object placement noise, m.
@@ -111,29 +171,42 @@ struct Report {
     retargeting: Vec<Row>,
 }
 
-const MODES: [&str; 4] = ["ours", "deepmimic", "imitation", "adaptation"];
+/// The ablation's runs: name, reward mode, action mode. `velocity` is ours with the paper's
+/// plain joint-velocity action, so the ablation never shows only the feedforward's Sim.
+const MODES: [(&str, &str, &str); 5] = [
+    ("ours", "ours", "residual"),
+    ("deepmimic", "deepmimic", "residual"),
+    ("imitation", "imitation", "residual"),
+    ("adaptation", "adaptation", "residual"),
+    ("velocity", "ours", "velocity"),
+];
 
 /// Runs `vgrasp experiment paper`.
 pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
-    let (ref_path, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
     let config = args
         .config
         .clone()
         .unwrap_or_else(|| asset(crate::learn::DEFAULT_CONFIG));
     let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
     let mut train_seconds = Vec::new();
-    let mut train_mode = |mode: &str| -> Result<PathBuf> {
-        let out = runs_dir.join(mode);
+    let mut train_mode = |name: &str, seed: u64| -> Result<PathBuf> {
+        let (_, mode, action) = MODES.iter().find(|m| m.0 == name).expect("a known mode");
+        let label = if seed == args.seed {
+            name.to_string()
+        } else {
+            format!("{name}-s{seed}")
+        };
+        let out = runs_dir.join(&label);
         if args.reuse && out.join("policy.json").is_file() {
             log::info!("reusing {}", out.display());
-            train_seconds.push((mode.to_string(), recorded_train_seconds(&out)?));
+            train_seconds.push((label, recorded_train_seconds(&out)?));
             return Ok(out);
         }
         let t = Instant::now();
-        log::info!("training {mode} into {}", out.display());
+        log::info!("training {label} into {}", out.display());
         train(
             &TrainArgs {
                 reference: args.reference.clone(),
@@ -141,9 +214,10 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
                 lambda_range: None,
                 hand: None,
                 mode: Some(mode.to_string()),
+                action_mode: Some(action.to_string()),
                 agents: None,
                 steps: args.steps,
-                seed: Some(args.seed),
+                seed: Some(seed),
                 config: Some(config.clone()),
                 out: out.clone(),
                 resume: false,
@@ -151,23 +225,34 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
             },
             progress,
         )?;
-        train_seconds.push((mode.to_string(), t.elapsed().as_secs_f64()));
+        train_seconds.push((label, t.elapsed().as_secs_f64()));
         Ok(out)
     };
     let modes: Vec<&str> = if args.no_ablation {
         vec![]
     } else {
-        MODES.to_vec()
+        MODES.iter().map(|m| m.0).collect()
     };
     let mut runs: Vec<(String, PathBuf)> = Vec::new();
     for m in &modes {
         if *m == "ours" && args.policy.is_some() {
             continue;
         }
-        runs.push((m.to_string(), train_mode(m)?));
+        runs.push((m.to_string(), train_mode(m, args.seed)?));
     }
     if args.policy.is_none() && args.no_ablation {
-        runs.push(("ours".into(), train_mode("ours")?));
+        runs.push(("ours".into(), train_mode("ours", args.seed)?));
+    }
+    // the other seeds of ours, for the headline rows' spread
+    let mut seed_runs: Vec<(u64, PathBuf)> = Vec::new();
+    if args.policy.is_none() {
+        let dir = &runs.iter().find(|(m, _)| m == "ours").expect("trained").1;
+        seed_runs.push((args.seed, dir.clone()));
+    }
+    for &s in &args.more_seeds {
+        if s != args.seed {
+            seed_runs.push((s, train_mode("ours", s)?));
+        }
     }
     let ours: LoadedPolicy = match &args.policy {
         Some(p) => load_policy(None, Some(p))?,
@@ -177,6 +262,18 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         }
     };
     let ours_label = ours.path.display().to_string();
+    let mut seed_policies: Vec<(String, LoadedPolicy)> = Vec::new();
+    if let Some(p) = &args.policy {
+        seed_policies.push((p.display().to_string(), load_policy(None, Some(p))?));
+    }
+    for (s, dir) in &seed_runs {
+        seed_policies.push((format!("seed {s}"), load_policy(Some(dir), None)?));
+    }
+    // the policy's own reference (a reused run's copy), or --reference, which must be it
+    let chosen = ours.reference(args.reference.as_deref(), false)?;
+    let ref_path = chosen.reference.path.clone();
+    let reference_sha256 = chosen.reference.sha256.clone();
+    let reference = chosen.reference.motion;
 
     let eval_jittered =
         |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter, episodes| {
@@ -204,8 +301,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         Ok::<_, anyhow::Error>((noisy, exact))
     };
     let baseline = |kind, lambda, hand: &str| {
-        let mut env = ours.config.env.clone();
-        env.action_mode = vg_env::ActionMode::Residual;
+        let env = crate::learn::baseline_env(&ours.config.env);
         let case = EvalCase {
             env: &env,
             hand,
@@ -231,8 +327,29 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         ours,
         no_noise,
         baseline: base,
+        seeds: None,
     };
     let sphere = ObjectKind::Sphere;
+    // a headline case over every seed's policy (with placement noise, as the row's own)
+    let spread = |kind, lambda| -> Result<Option<AcrossSeeds>> {
+        if seed_policies.len() < 2 {
+            return Ok(None);
+        }
+        let mut sums = Vec::new();
+        for (label, lp) in &seed_policies {
+            sums.push(eval_jittered(
+                lp,
+                label,
+                kind,
+                lambda,
+                "normal",
+                args.jitter,
+                args.episodes,
+            )?);
+        }
+        let labels = seed_policies.iter().map(|(l, _)| l.clone()).collect();
+        Ok(Some(AcrossSeeds::of(labels, &sums)))
+    };
 
     // Table 2: the ablation
     let mut ablation = Vec::new();
@@ -241,20 +358,28 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         ("deepmimic", None),
         ("imitation", Some((0.8801, 0.0853))),
         ("adaptation", Some((0.7418, 0.0129))),
+        ("velocity", None),
     ];
     for (mode, paper) in paper2 {
         let Some((_, dir)) = runs.iter().find(|(m, _)| m == mode) else {
             continue;
         };
         let lp = load_policy(Some(dir), None)?;
+        // every mode must have learnt from the same reference
+        lp.reference(Some(&ref_path), false)?;
         let s = eval_with(&lp, &lp.path.display().to_string(), sphere, 0.75, "normal")?;
         let target = (mode == "ours").then_some((0.86, 0.015));
-        ablation.push(row(mode, paper, target, s, None));
+        let b = baseline(sphere, 0.75, "normal")?;
+        let mut r = row(mode, paper, target, s, Some(b));
+        if mode == "ours" {
+            r.seeds = spread(sphere, 0.75)?;
+        }
+        ablation.push(r);
     }
     if !runs.is_empty() {
         plot_curves(
             &runs,
-            "learning curves of the four reward modes (Fig. 9)",
+            "learning curves of the reward modes and the velocity action (Fig. 9)",
             &args.out.join("fig9_curves.png"),
         )?;
     }
@@ -268,7 +393,9 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     ] {
         let s = eval_with(&ours, &ours_label, kind, 0.75, "normal")?;
         let b = baseline(kind, 0.75, "normal")?;
-        shape.push(row(kind.name(), Some(paper), Some(target), s, Some(b)));
+        let mut r = row(kind.name(), Some(paper), Some(target), s, Some(b));
+        r.seeds = spread(kind, 0.75)?;
+        shape.push(r);
     }
 
     // Table 4: sizes, and a sweep
@@ -280,13 +407,15 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     ] {
         let s = eval_with(&ours, &ours_label, sphere, lambda, "normal")?;
         let b = baseline(sphere, lambda, "normal")?;
-        size.push(row(
+        let mut r = row(
             &format!("λ = {lambda}"),
             Some(paper),
             Some(target),
             s,
             Some(b),
-        ));
+        );
+        r.seeds = spread(sphere, lambda)?;
+        size.push(r);
     }
     let mut sweep = Vec::new();
     for k in 2..=14 {
@@ -313,6 +442,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
             .collect::<Vec<_>>()
             .join(" "),
         reference: relative(&ref_path),
+        reference_sha256,
         policy: ours_label,
         steps_per_run: args.steps,
         jitter: args.jitter,
@@ -363,11 +493,12 @@ fn opt_pct(v: Option<f64>) -> String {
     v.map_or_else(|| "–".into(), pct)
 }
 
+/// Whether `e` meets the row's target: η is never met without a grasp.
 fn met(r: &Row, e: &EvalSummary) -> &'static str {
     match (r.target_sim, r.target_eta) {
         (Some(s), Some(t)) => {
             let sim_ok = e.sim >= s;
-            let eta_ok = e.eta <= t;
+            let eta_ok = e.eta.is_some_and(|eta| eta <= t);
             match (sim_ok, eta_ok) {
                 (true, true) => "both",
                 (true, false) => "Sim only",
@@ -379,42 +510,78 @@ fn met(r: &Row, e: &EvalSummary) -> &'static str {
     }
 }
 
+/// Sim / η / grasp rate / hold of an evaluation, in one cell.
+fn four(e: &EvalSummary) -> String {
+    format!(
+        "{} / {} / {:.0}% / {:.0}%",
+        pct(e.sim),
+        opt_pct(e.eta),
+        100.0 * e.grasp_rate,
+        100.0 * e.hold_success
+    )
+}
+
+/// Policy minus baseline, in points: Sim, η, grasp rate, hold.
+fn diff(e: &EvalSummary, b: &EvalSummary) -> String {
+    let d = e.minus(b);
+    format!(
+        "{:+.1} / {} / {:+.0} / {:+.0}",
+        100.0 * d.sim,
+        d.eta.map_or("–".into(), |v| format!("{:+.2}", 100.0 * v)),
+        100.0 * d.grasp_rate,
+        100.0 * d.hold_success
+    )
+}
+
 fn table(out: &mut String, rows: &[Row], with_paper: bool) {
+    if rows.iter().any(|r| r.seeds.is_some()) {
+        out.push_str("Over the training seeds (mean ± std of each run's mean, same episodes), Sim / η / grasp rate / hold:\n\n| case | over seeds |\n|---|---|\n");
+        for r in rows {
+            if let Some(sd) = &r.seeds {
+                let _ = writeln!(out, "| {} | {} |", r.case, sd.cell());
+            }
+        }
+        out.push_str("\nOne policy per row below (the policy called ours):\n\n");
+    }
     if with_paper {
-        out.push_str("| case | Sim (ours) | η (ours) | Sim (paper) | η (paper) | target met | Sim / η, no placement noise | target met, no noise | all tips touch | hold | Sim / η without learning |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| case | Sim | η | grasp rate | hold | Sim (paper) | η (paper) | target met | Sim / η, no placement noise | target met, no noise | baseline: Sim / η / grasp / hold | policy − baseline (points) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     } else {
-        out.push_str("| case | Sim (ours) | η (ours) | Sim / η, no placement noise | all tips touch | hold | penetration (mm) | Sim / η without learning |\n|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| case | Sim | η | grasp rate | hold | Sim / η, no placement noise | penetration (mm) | baseline: Sim / η / grasp / hold | policy − baseline (points) |\n|---|---|---|---|---|---|---|---|---|\n");
     }
     for r in rows {
         let s = &r.ours;
-        let base = r.baseline.as_ref().map_or_else(
-            || "–".into(),
-            |b| format!("{} / {}", pct(b.sim), pct(b.eta)),
-        );
+        let base = r.baseline.as_ref().map_or_else(|| "–".into(), four);
+        let delta = r
+            .baseline
+            .as_ref()
+            .map_or_else(|| "–".into(), |b| diff(s, b));
         let exact = r.no_noise.as_ref().map_or_else(
             || "–".into(),
-            |e| format!("{} / {}", pct(e.sim), pct(e.eta)),
+            |e| format!("{} / {}", pct(e.sim), opt_pct(e.eta)),
         );
         let exact_met = r.no_noise.as_ref().map_or("", |e| met(r, e));
         let sim = format!("{} ± {:.1}", pct(s.sim), 100.0 * s.sim_std);
-        let eta = format!("{} ± {:.1}", pct(s.eta), 100.0 * s.eta_std);
+        let eta = match (s.eta, s.eta_std) {
+            (Some(e), Some(sd)) => format!("{} ± {:.1}", pct(e), 100.0 * sd),
+            _ => "–".into(),
+        };
         if with_paper {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {} | {} | {} | {exact} | {exact_met} | {:.0}% | {:.0}% | {base} |",
+                "| {} | {sim} | {eta} | {:.0}% | {:.0}% | {} | {} | {} | {exact} | {exact_met} | {base} | {delta} |",
                 r.case,
+                100.0 * s.grasp_rate,
+                100.0 * s.hold_success,
                 opt_pct(r.paper_sim),
                 opt_pct(r.paper_eta),
                 met(r, s),
-                100.0 * s.all_tips_rate,
-                100.0 * s.hold_success,
             );
         } else {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {exact} | {:.0}% | {:.0}% | {:.2} | {base} |",
+                "| {} | {sim} | {eta} | {:.0}% | {:.0}% | {exact} | {:.2} | {base} | {delta} |",
                 r.case,
-                100.0 * s.all_tips_rate,
+                100.0 * s.grasp_rate,
                 100.0 * s.hold_success,
                 s.max_penetration_mm,
             );
@@ -428,10 +595,11 @@ fn markdown(r: &Report, seconds: f64) -> String {
     let _ = writeln!(o, "# vgrasp: the paper's experiments\n");
     let _ = writeln!(
         o,
-        "Made by `{}` in {:.0} s. Reference motion `{}`; the policy called ours is `{}`{}.\n",
+        "Made by `{}` in {:.0} s. Reference motion `{}` (sha256 {}); the policy called ours is `{}`{}.\n",
         r.command,
         seconds,
         r.reference,
+        crate::provenance::short(&r.reference_sha256),
         r.policy,
         r.steps_per_run.map_or(String::new(), |s| format!(
             " ({s} env steps a training run)"
@@ -439,7 +607,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
     );
     let _ = write!(
         o,
-        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad); η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips touch, divided by λ × the 8 cm base size (at the last step when they never all touch; the *all tips touch* column says how often they did). *Hold* is the share of episodes whose object stayed within 2 cm for 1 s under gravity once its support was removed. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. *Without learning* plays the reference through the physics with its feedforward alone (zero residual actions): what the policy adds is the difference.\n\n",
+        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad). η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips are in physical contact with the object (a contact pair with a positive normal impulse), divided by λ × the 8 cm base size. An episode where that never happens is a failed grasp: it has no η, the *grasp rate* counts the episodes that have one, and η averages those only (\"–\" when none grasped). *Hold* is the share of episodes whose object, once its support is removed, stays within 5 mm of where it was relative to the palm and moves slower than 1 cm/s after 2 s under gravity, at the solver settings the policy was trained with. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. The *baseline* plays the reference through the physics with its feedforward alone (zero residual actions, no learning) on the same episodes; *policy − baseline* is what learning adds, in percentage points (Sim, η, grasp rate, hold; a negative η difference is an improvement).\n\n",
         1e3 * r.jitter,
         if r.observes_object {
             "the policy observes the offset: `observe-object`"
@@ -476,7 +644,11 @@ pub(crate) fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
             Curve {
                 label: "policy".into(),
                 color: PALETTE[0],
-                points: rows.iter().map(|r| (x(r), 100.0 * f(&r.ours))).collect(),
+                points: rows
+                    .iter()
+                    .map(|r| (x(r), 100.0 * f(&r.ours)))
+                    .filter(|p| p.1.is_finite())
+                    .collect(),
             },
             Curve {
                 label: "reference feedforward".into(),
@@ -484,6 +656,7 @@ pub(crate) fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
                 points: rows
                     .iter()
                     .filter_map(|r| r.baseline.as_ref().map(|b| (x(r), 100.0 * f(b))))
+                    .filter(|p| p.1.is_finite())
                     .collect(),
             },
         ]
@@ -497,7 +670,7 @@ pub(crate) fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
     };
     let panels = [
         panel("Sim", &|s| s.sim),
-        panel("eta", &|s| s.eta),
+        panel("eta (grasped episodes)", &|s| s.eta.unwrap_or(f64::NAN)),
         panel("hold success", &|s| s.hold_success),
     ];
     let staged = crate::fsutil::Staged::new(out)?;
@@ -519,6 +692,7 @@ pub(crate) fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
                     .iter()
                     .enumerate()
                     .map(|(i, r)| (i as f64, 100.0 * f(&r.ours)))
+                    .filter(|p| p.1.is_finite())
                     .collect(),
             },
             Curve {
@@ -528,12 +702,16 @@ pub(crate) fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
                     .iter()
                     .enumerate()
                     .filter_map(|(i, r)| r.baseline.as_ref().map(|b| (i as f64, 100.0 * f(b))))
+                    .filter(|p| p.1.is_finite())
                     .collect(),
             },
         ],
         markers: true,
     };
-    let panels = [panel("Sim", &|s| s.sim), panel("eta", &|s| s.eta)];
+    let panels = [
+        panel("Sim", &|s| s.sim),
+        panel("eta (grasped episodes)", &|s| s.eta.unwrap_or(f64::NAN)),
+    ];
     let staged = crate::fsutil::Staged::new(out)?;
     plot_panels(staged.path(), "retargeting: sphere, λ = 0.75", &panels)?;
     staged.commit()?;

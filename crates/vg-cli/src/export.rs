@@ -45,9 +45,13 @@ use crate::learn::{EvalCase, evaluate, hand_spec, load_reference};
 #[derive(Debug, Args)]
 pub struct ExportArgs {
     /// Reference motion: exported as it is, or, with --run or --policy, the motion the episode
-    /// follows (default there: the bundled sphere grasp).
+    /// follows (default there: the policy's own; another one is refused unless
+    /// --allow-other-reference).
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// With --run or --policy: play the policy on a --reference other than its own.
+    #[arg(long)]
+    pub allow_other_reference: bool,
     /// A run folder (its policy.json and config.toml): export one episode of its policy.
     #[arg(long, conflicts_with = "policy")]
     pub run: Option<PathBuf>,
@@ -60,9 +64,9 @@ pub struct ExportArgs {
     /// Size factor λ of the episode's object.
     #[arg(long, default_value_t = 0.75)]
     pub lambda: f64,
-    /// Hand: normal, long, short, irregular, or a spec TOML.
-    #[arg(long, default_value = "normal")]
-    pub hand: String,
+    /// Hand: normal, long, short, irregular, or a spec TOML (default: the policy's, or normal).
+    #[arg(long)]
+    pub hand: Option<String>,
     /// Seed of the episode.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -200,8 +204,8 @@ fn env_palm(spec: &HandSpec, reference: &Motion) -> Result<Isometry3<f64>> {
 }
 
 fn source(args: &ExportArgs) -> Result<Source> {
-    let spec = hand_spec(&args.hand)?;
     if args.run.is_none() && args.policy.is_none() {
+        let spec = hand_spec(args.hand.as_deref().unwrap_or("normal"))?;
         let Some(path) = &args.reference else {
             bail!(
                 "nothing to export: give --reference REF.json (a motion), or --run DIR or --policy FILE (one episode)"
@@ -223,13 +227,16 @@ fn source(args: &ExportArgs) -> Result<Source> {
     }
     let loaded = load_policy(args.run.as_deref(), args.policy.as_deref())?;
     let cfg = &loaded.config;
-    let (_, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
+    let chosen = loaded.reference(args.reference.as_deref(), args.allow_other_reference)?;
+    let reference = chosen.reference.motion;
+    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
+    let spec = hand_spec(&hand)?;
     let kind: ObjectKind = args.object.parse()?;
     let driver = loaded.driver();
     // the episode `vgrasp eval --episodes 1` runs with the same settings
     let case = EvalCase {
         env: &cfg.env,
-        hand: &args.hand,
+        hand: &hand,
         reference: &reference,
         kind,
         lambda: args.lambda,

@@ -61,6 +61,11 @@ pub struct TargetConfig {
     pub sim: f64,
     /// η to stay at or below, a fraction. Default 0.015 (the sphere target).
     pub eta: f64,
+    /// sha256 of the reference motion these thresholds are set for: training on another
+    /// reference checks no target (and says so). Unset: the thresholds apply to any reference.
+    /// The bundled settings set it to the bundled sphere grasp's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_sha256: Option<String>,
 }
 
 impl Default for TargetConfig {
@@ -71,6 +76,7 @@ impl Default for TargetConfig {
             lambda: 0.75,
             sim: 0.86,
             eta: 0.015,
+            reference_sha256: None,
         }
     }
 }
@@ -90,9 +96,15 @@ impl TargetConfig {
         Ok(())
     }
 
-    /// `Sim ≥ sim` and `η ≤ eta`.
-    pub fn met(&self, sim: f64, eta: f64) -> bool {
-        sim >= self.sim && eta <= self.eta
+    /// Whether these thresholds are set for the reference with digest `sha256`.
+    pub fn applies_to(&self, sha256: &str) -> bool {
+        self.reference_sha256.as_deref().is_none_or(|d| d == sha256)
+    }
+
+    /// `Sim ≥ sim` and `η ≤ eta`; never met without a grasp (`eta` is `None` when the five
+    /// tips were never all in contact).
+    pub fn met(&self, sim: f64, eta: Option<f64>) -> bool {
+        sim >= self.sim && eta.is_some_and(|e| e <= self.eta)
     }
 
     /// One line naming the case and the thresholds.
@@ -150,13 +162,6 @@ pub fn hand_spec(name: &str) -> Result<HandSpec> {
         .parse::<Morphology>()
         .map_err(|e| anyhow::anyhow!("--hand: {e}"))?
         .spec())
-}
-
-/// Reads `path`, or the bundled reference motion when it is `None`; returns the path read too.
-pub fn reference_or_default(path: Option<&Path>) -> Result<(PathBuf, Motion)> {
-    let path = path.map_or_else(|| asset(DEFAULT_REFERENCE), Path::to_path_buf);
-    let motion = load_reference(&path)?;
-    Ok((path, motion))
 }
 
 /// Reads a reference motion file (`vgrasp reconstruct`'s output).
@@ -258,6 +263,10 @@ pub struct TrainArgs {
     /// Reward mode: ours, deepmimic, imitation, adaptation.
     #[arg(long)]
     pub mode: Option<String>,
+    /// Action mode: residual (a correction on the reference's feedforward) or velocity (the
+    /// paper's joint velocities).
+    #[arg(long)]
+    pub action_mode: Option<String>,
     /// Parallel environments.
     #[arg(long)]
     pub agents: Option<usize>,
@@ -301,6 +310,13 @@ fn resolve(args: &TrainArgs) -> Result<RunConfig> {
     }
     if let Some(m) = &args.mode {
         cfg.env.reward.mode = m.parse::<RewardMode>()?;
+    }
+    if let Some(m) = &args.action_mode {
+        cfg.env.action_mode = match m.as_str() {
+            "residual" => vg_env::ActionMode::Residual,
+            "velocity" => vg_env::ActionMode::Velocity,
+            other => bail!("--action-mode: expected residual or velocity, got {other:?}"),
+        };
     }
     if let Some(a) = args.agents {
         cfg.agents = a;
@@ -424,6 +440,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             || args.lambda_range.is_some()
             || args.hand.is_some()
             || args.mode.is_some()
+            || args.action_mode.is_some()
             || args.agents.is_some()
             || args.seed.is_some();
         if given {
@@ -444,7 +461,27 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     } else {
         resolve(args)?
     };
-    let (_, reference) = reference_or_default(args.reference.as_deref())?;
+    let run_copy = args.out.join(crate::provenance::REFERENCE_FILE);
+    let reference = if args.resume && run_copy.is_file() {
+        // a resumed run continues on its own reference
+        let own = crate::provenance::Reference::read(&run_copy)?;
+        if let Some(p) = &args.reference {
+            let given = crate::provenance::Reference::read(p)?;
+            if given.sha256 != own.sha256 {
+                bail!(
+                    "{}: sha256 {} is not the reference {} was trained on ({}, sha256 {}): --resume continues on its own",
+                    p.display(),
+                    crate::provenance::short(&given.sha256),
+                    args.out.display(),
+                    run_copy.display(),
+                    crate::provenance::short(&own.sha256)
+                );
+            }
+        }
+        own
+    } else {
+        crate::provenance::Reference::read_or_bundled(args.reference.as_deref())?
+    };
     let spec = hand_spec(&cfg.hand)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the run folder", args.out.display()))?;
@@ -452,7 +489,35 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         &args.out.join("config.toml"),
         toml::to_string(&cfg)?.as_bytes(),
     )?;
-    let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
+    if !(args.resume && run_copy.is_file()) {
+        write_atomic(&run_copy, &reference.bytes)?;
+    }
+    write_atomic(
+        &args.out.join(crate::provenance::HAND_FILE),
+        toml::to_string(&spec)?.as_bytes(),
+    )?;
+    let meta = crate::provenance::PolicyMeta {
+        reference_sha256: reference.sha256.clone(),
+        reference_source: reference.path.display().to_string(),
+        hand: cfg.hand.clone(),
+        env: cfg.env.clone(),
+    };
+    let target_on = cfg.target.every > 0 && cfg.target.applies_to(&reference.sha256);
+    let no_target_note = (!target_on && cfg.target.every > 0).then(|| {
+        format!(
+            "no target is set for this reference ({}, sha256 {}): the settings' [target] is for the reference with sha256 {}; add reference-sha256 = \"{}\" and its thresholds under [target] to check one",
+            reference.path.display(),
+            crate::provenance::short(&reference.sha256),
+            crate::provenance::short(cfg.target.reference_sha256.as_deref().unwrap_or("")),
+            reference.sha256
+        )
+    });
+    #[allow(clippy::print_stderr)]
+    if let Some(n) = &no_target_note {
+        eprintln!("{n}");
+    }
+    let reference = &reference.motion;
+    let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, reference)?;
     let mut env = PoolEnv::new(pool, cfg.env.max_joint_velocity);
     let mut ppo = if args.resume {
         // the budget may have been changed with --steps; everything else must agree
@@ -471,6 +536,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     } else {
         Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?
     };
+    ppo.set_metadata(Some(meta.to_value()?));
     let total = cfg.ppo.total_timesteps;
     let bar = if progress {
         indicatif::ProgressBar::new(total)
@@ -509,7 +575,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     let target_case = EvalCase {
         env: &cfg.env,
         hand: &cfg.hand,
-        reference: &reference,
+        reference,
         kind: target.object,
         lambda: target.lambda,
         jitter: 0.0,
@@ -518,17 +584,25 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     };
     // (step, this session's seconds) of the first check that met the target; the last check
     let mut reached: Option<(u64, f64)> = None;
-    let mut last_check: Option<(f64, f64)> = None;
+    let mut last_check: Option<(f64, Option<f64>)> = None;
     while !ppo.is_finished() {
         let mut m = ppo.iterate(&mut env)?;
         let eps = std::mem::take(&mut env.finished);
         m.push("eval/sim", mean(eps.iter().map(|e| e.sim)));
-        m.push("eval/eta", mean(eps.iter().map(|e| e.eta.value)));
+        // η over the episodes that grasped (all five tips in contact at once); NaN when none did
+        m.push(
+            "eval/eta",
+            mean(eps.iter().filter_map(|e| e.eta.map(|e| e.value))),
+        );
+        m.push(
+            "eval/grasp_rate",
+            mean(eps.iter().map(|e| f64::from(u8::from(e.eta.is_some())))),
+        );
         m.push(
             "charts/blowups",
             eps.iter().filter(|e| e.blew_up).count() as f64,
         );
-        let check = target.every > 0 && (ppo.iteration() % target.every == 0 || ppo.is_finished());
+        let check = target_on && (ppo.iteration() % target.every == 0 || ppo.is_finished());
         let (t_sim, t_eta, t_met) = if check {
             let driver = crate::episode::Driver::Policy {
                 policy: ppo.policy(),
@@ -540,7 +614,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             if met && reached.is_none() {
                 reached = Some((ppo.global_step(), start.elapsed().as_secs_f64()));
             }
-            (s.sim, s.eta, f64::from(u8::from(met)))
+            (s.sim, s.eta.unwrap_or(f64::NAN), f64::from(u8::from(met)))
         } else {
             (f64::NAN, f64::NAN, f64::NAN)
         };
@@ -564,9 +638,12 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         bar.set_position(ppo.global_step());
         let target_msg = last_check.map_or(String::new(), |(s, e)| {
             format!(
-                " | target Sim {:.1}% eta {:.2}%{}",
+                " | target Sim {:.1}% eta {}{}",
                 100.0 * s,
-                100.0 * e,
+                e.map_or("– (no grasp)".to_string(), |e| format!(
+                    "{:.2}%",
+                    100.0 * e
+                )),
                 if reached.is_some() { " (met)" } else { "" }
             )
         });
@@ -618,7 +695,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             let case = EvalCase {
                 env: &cfg.env,
                 hand: &cfg.hand,
-                reference: &reference,
+                reference,
                 kind,
                 lambda: 0.5 * (lo + hi),
                 jitter: 0.0,
@@ -646,7 +723,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     #[allow(clippy::print_stderr)]
     {
         eprintln!(
-            "trained {} steps ({} this session) in {:.1} s; wrote {}/policy.json, checkpoint.json, metrics.csv, curves.png, config.toml",
+            "trained {} steps ({} this session) in {:.1} s; wrote {}/policy.json, checkpoint.json, metrics.csv, curves.png, config.toml, reference.json, hand.toml",
             ppo.global_step(),
             ppo.global_step() - first_step,
             start.elapsed().as_secs_f64(),
@@ -658,12 +735,19 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 target.describe()
             ),
             (None, Some((sim, eta))) => eprintln!(
-                "target ({}) not met; the last check gave Sim {:.2}%, η {:.2}%",
+                "target ({}) not met; the last check gave Sim {:.2}%, η {}",
                 target.describe(),
                 100.0 * sim,
-                100.0 * eta
+                eta.map_or(
+                    "– (the five tips were never all in contact)".to_string(),
+                    |e| { format!("{:.2}%", 100.0 * e) }
+                )
             ),
-            (None, None) => {}
+            (None, None) => {
+                if let Some(n) = &no_target_note {
+                    eprintln!("{n}");
+                }
+            }
         }
     }
     Ok(())
@@ -678,18 +762,24 @@ pub struct EvalArgs {
     /// A policy file.
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Reference motion (default: the bundled sphere grasp).
+    /// Reference motion (default: the one the policy was trained on: the run's copy, or the
+    /// bundled sphere grasp for the bundled policy). Another one than the policy's is refused
+    /// unless --allow-other-reference.
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Play the policy on a --reference other than the one it was trained on (the output says
+    /// so).
+    #[arg(long)]
+    pub allow_other_reference: bool,
     /// Object: sphere, cube or cylinder.
     #[arg(long, default_value = "sphere")]
     pub object: String,
     /// Size factor λ.
     #[arg(long, default_value_t = 0.75)]
     pub lambda: f64,
-    /// Hand: normal, long, short, irregular, or a spec TOML.
-    #[arg(long, default_value = "normal")]
-    pub hand: String,
+    /// Hand: normal, long, short, irregular, or a spec TOML (default: the policy's).
+    #[arg(long)]
+    pub hand: Option<String>,
     /// Episodes.
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
@@ -710,6 +800,10 @@ pub struct EvalArgs {
     /// (the `residual` action mode with zero actions), a baseline for what learning adds.
     #[arg(long, conflicts_with_all = ["run", "policy"])]
     pub baseline: bool,
+    /// Also evaluate the no-learning baseline (the reference feedforward, as `--baseline`) on
+    /// the same episodes, and report it beside the policy with the difference.
+    #[arg(long, conflicts_with = "baseline")]
+    pub compare_baseline: bool,
 }
 
 /// One evaluated episode.
@@ -717,16 +811,19 @@ pub struct EvalArgs {
 pub struct EvalEpisode {
     /// Sim (Eq. 18), a fraction.
     pub sim: f64,
-    /// η (Eq. 19), a fraction.
-    pub eta: f64,
-    /// All five tips touched at some step (η is taken at the last step otherwise).
-    pub all_tips_touched: bool,
-    /// First step with all five tips touching.
+    /// η (Eq. 19), a fraction, at the first step with all five tips in physical contact;
+    /// `None` (JSON `null`) when there was none: a failed grasp.
+    pub eta: Option<f64>,
+    /// The five tips were all in contact at some step (the grasp `grasp_rate` counts).
+    pub grasped: bool,
+    /// First step with all five tips in contact.
     pub all_tips_step: Option<usize>,
-    /// The hold test held the object (moved under 2 cm).
+    /// The hold test held the object (see [`vg_env::HoldResult::passes`]).
     pub hold_success: bool,
-    /// How far the object moved in the hold test, m.
+    /// How far the object moved relative to the palm in the hold test, m.
     pub hold_displacement_m: f64,
+    /// Its speed relative to the palm at the end of the hold test, m/s.
+    pub hold_speed_m_s: f64,
     /// Deepest penetration, mm.
     pub max_penetration_mm: f64,
     /// Largest joint-limit violation, degrees.
@@ -757,23 +854,96 @@ pub struct EvalSummary {
     pub sim: f64,
     /// Its standard deviation.
     pub sim_std: f64,
-    /// Mean η, a fraction.
-    pub eta: f64,
-    /// Its standard deviation.
-    pub eta_std: f64,
-    /// Fraction of episodes in which all five tips touched.
-    pub all_tips_rate: f64,
+    /// Mean η over the episodes that grasped, a fraction; `None` (JSON `null`, printed "–")
+    /// when none did.
+    pub eta: Option<f64>,
+    /// Its standard deviation over the same episodes.
+    pub eta_std: Option<f64>,
+    /// Fraction of episodes in which all five tips were in physical contact at once (those
+    /// with an η).
+    pub grasp_rate: f64,
     /// Fraction of episodes whose hold test held.
     pub hold_success: f64,
-    /// Mean hold-test displacement, m.
+    /// Mean hold-test displacement relative to the palm, m.
     pub hold_displacement_m: f64,
+    /// The hold test's length, s.
+    pub hold_seconds: f64,
+    /// The `[solver-iterations, pgs-iterations]` the hold was measured at.
+    pub hold_solver: [usize; 2],
+    /// True when that is the policy's training settings (false: `hold-solver` overrides them,
+    /// and the hold is named as measured at `hold_solver`).
+    pub hold_at_training_solver: bool,
     /// Mean of the episodes' deepest penetration, mm.
     pub max_penetration_mm: f64,
     /// What drove the hand.
     pub policy: String,
     /// The episodes.
     pub per_episode: Vec<EvalEpisode>,
+    /// The reference motion played (`vgrasp eval`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<String>,
+    /// Its sha256.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_sha256: Option<String>,
+    /// True when it is not the reference the policy was trained on
+    /// (`--allow-other-reference`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub other_reference: bool,
+    /// The no-learning baseline on the same episodes (`--compare-baseline`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<Box<EvalSummary>>,
+    /// This evaluation minus the baseline.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vs_baseline: Option<Difference>,
 }
+
+/// An evaluation minus its baseline: what learning added.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Difference {
+    /// Sim, fraction points.
+    pub sim: f64,
+    /// η, fraction points; `None` when either side never grasped.
+    pub eta: Option<f64>,
+    /// Grasp rate, fraction points.
+    pub grasp_rate: f64,
+    /// Hold success, fraction points.
+    pub hold_success: f64,
+}
+
+impl EvalSummary {
+    /// `self - base`.
+    pub fn minus(&self, base: &EvalSummary) -> Difference {
+        Difference {
+            sim: self.sim - base.sim,
+            eta: self.eta.zip(base.eta).map(|(a, b)| a - b),
+            grasp_rate: self.grasp_rate - base.grasp_rate,
+            hold_success: self.hold_success - base.hold_success,
+        }
+    }
+
+    /// Attaches `base` as this evaluation's baseline.
+    pub fn with_baseline(mut self, base: EvalSummary) -> Self {
+        self.vs_baseline = Some(self.minus(&base));
+        self.baseline = Some(Box::new(base));
+        self
+    }
+}
+
+/// η as a table cell: a percentage, or "–" when no episode grasped.
+pub fn eta_cell(eta: Option<f64>) -> String {
+    eta.map_or_else(|| "–".to_string(), |e| format!("{:.2}", 100.0 * e))
+}
+
+/// The environment of the no-learning baseline: `env` in the `residual` action mode, driven by
+/// zero actions ([`crate::episode::Driver::Zero`]), so the reference's feedforward alone plays.
+pub fn baseline_env(env: &EnvConfig) -> EnvConfig {
+    let mut env = env.clone();
+    env.action_mode = vg_env::ActionMode::Residual;
+    env
+}
+
+/// The label of the no-learning baseline.
+pub const BASELINE_LABEL: &str = "baseline: reference feedforward";
 
 /// What an evaluation runs on.
 pub struct EvalCase<'a> {
@@ -810,16 +980,19 @@ pub fn evaluate(
     let mut env = GraspEnv::new(env_cfg, spec, case.reference)?;
     env.set_object(case.kind, case.lambda)?;
     let (mut out, mut recorded) = (Vec::new(), Vec::new());
+    let mut hold_info = None;
     for e in 0..case.episodes {
         let run = crate::episode::run_episode(&mut env, driver, case.seed + e as u64, record)?;
         let (ep, hold) = (run.info, run.hold);
+        hold_info = Some(hold);
         out.push(EvalEpisode {
             sim: ep.sim,
-            eta: ep.eta.value,
-            all_tips_touched: ep.eta.all_tips_touched,
+            eta: ep.eta.map(|e| e.value),
+            grasped: ep.eta.is_some(),
             all_tips_step: ep.all_tips_step,
             hold_success: hold.success,
             hold_displacement_m: hold.displacement,
+            hold_speed_m_s: hold.speed,
             max_penetration_mm: ep.max_penetration_mm,
             max_limit_violation_deg: ep.max_limit_violation_deg,
             episode_return: ep.episode_return,
@@ -830,8 +1003,15 @@ pub fn evaluate(
     }
     let col = |f: &dyn Fn(&EvalEpisode) -> f64| out.iter().map(f).collect::<Vec<f64>>();
     let (sim, sim_std) = mean_std(&col(&|e| e.sim));
-    let (eta, eta_std) = mean_std(&col(&|e| e.eta));
+    let etas: Vec<f64> = out.iter().filter_map(|e| e.eta).collect();
+    let (eta, eta_std) = if etas.is_empty() {
+        (None, None)
+    } else {
+        let (m, s) = mean_std(&etas);
+        (Some(m), Some(s))
+    };
     let n = out.len() as f64;
+    let hold = hold_info.expect("at least one episode");
     let summary = EvalSummary {
         object: case.kind.name().to_string(),
         lambda: case.lambda,
@@ -841,14 +1021,52 @@ pub fn evaluate(
         sim_std,
         eta,
         eta_std,
-        all_tips_rate: out.iter().filter(|e| e.all_tips_touched).count() as f64 / n,
+        grasp_rate: out.iter().filter(|e| e.grasped).count() as f64 / n,
         hold_success: out.iter().filter(|e| e.hold_success).count() as f64 / n,
         hold_displacement_m: mean_std(&col(&|e| e.hold_displacement_m)).0,
+        hold_seconds: hold.seconds,
+        hold_solver: hold.solver,
+        hold_at_training_solver: hold.at_training_solver,
         max_penetration_mm: mean_std(&col(&|e| e.max_penetration_mm)).0,
         policy: label.to_string(),
         per_episode: out,
+        reference: None,
+        reference_sha256: None,
+        other_reference: false,
+        baseline: None,
+        vs_baseline: None,
     };
     Ok((summary, recorded))
+}
+
+/// One line of an evaluation's means.
+fn summary_line(s: &EvalSummary) -> String {
+    format!(
+        "Sim {:.2} ± {:.2} %, eta {} %, grasp rate {:.0} %, hold {:.0} %{}, displacement {:.1} mm, penetration {:.2} mm",
+        100.0 * s.sim,
+        100.0 * s.sim_std,
+        s.eta.map_or_else(
+            || "– (no episode grasped)".to_string(),
+            |e| format!("{:.2} ± {:.2}", 100.0 * e, 100.0 * s.eta_std.unwrap_or(0.0))
+        ),
+        100.0 * s.grasp_rate,
+        100.0 * s.hold_success,
+        hold_note(s),
+        1000.0 * s.hold_displacement_m,
+        s.max_penetration_mm
+    )
+}
+
+/// How the hold was measured, when it is not the default (training solver).
+pub fn hold_note(s: &EvalSummary) -> String {
+    if s.hold_at_training_solver {
+        String::new()
+    } else {
+        format!(
+            " (at the {}x{} hold solver, not the training settings)",
+            s.hold_solver[0], s.hold_solver[1]
+        )
+    }
 }
 
 /// Prints an evaluation as a table.
@@ -858,6 +1076,17 @@ pub fn print_summary(s: &EvalSummary) {
         "policy {}  object {}  lambda {}  hand {}",
         s.policy, s.object, s.lambda, s.hand
     );
+    if let (Some(r), Some(d)) = (&s.reference, &s.reference_sha256) {
+        println!(
+            "reference {r} (sha256 {}){}",
+            crate::provenance::short(d),
+            if s.other_reference {
+                ", NOT the one the policy was trained on"
+            } else {
+                ""
+            }
+        );
+    }
     println!(
         "{:>3} {:>7} {:>7} {:>9} {:>6} {:>10} {:>8}",
         "ep", "Sim %", "eta %", "all-tips", "hold", "disp mm", "pen mm"
@@ -867,25 +1096,34 @@ pub fn print_summary(s: &EvalSummary) {
             .all_tips_step
             .map_or("never".to_string(), |s| s.to_string());
         println!(
-            "{i:>3} {:>7.2} {:>7.2} {tips:>9} {:>6} {:>10.1} {:>8.2}",
+            "{i:>3} {:>7.2} {:>7} {tips:>9} {:>6} {:>10.1} {:>8.2}",
             100.0 * e.sim,
-            100.0 * e.eta,
+            eta_cell(e.eta),
             if e.hold_success { "yes" } else { "no" },
             1000.0 * e.hold_displacement_m,
             e.max_penetration_mm
         );
     }
+    println!("mean {}", summary_line(s));
     println!(
-        "mean Sim {:.2} ± {:.2} %, eta {:.2} ± {:.2} %, all tips touched {:.0} %, hold success {:.0} %, displacement {:.1} mm, penetration {:.2} mm",
-        100.0 * s.sim,
-        100.0 * s.sim_std,
-        100.0 * s.eta,
-        100.0 * s.eta_std,
-        100.0 * s.all_tips_rate,
-        100.0 * s.hold_success,
-        1000.0 * s.hold_displacement_m,
-        s.max_penetration_mm
+        "(η only where all five tips were in contact at once; hold: within {} mm of the palm and under {} cm/s after {} s)",
+        1000.0 * vg_env::HOLD_MAX_DISPLACEMENT,
+        100.0 * vg_env::HOLD_MAX_SPEED,
+        s.hold_seconds
     );
+    if let (Some(b), Some(d)) = (&s.baseline, &s.vs_baseline) {
+        println!("baseline {}", summary_line(b));
+        println!(
+            "policy - baseline: Sim {:+.2} points, eta {}, grasp rate {:+.0} points, hold {:+.0} points",
+            100.0 * d.sim,
+            d.eta.map_or_else(
+                || "– (one side never grasped)".to_string(),
+                |e| format!("{:+.2} points", 100.0 * e)
+            ),
+            100.0 * d.grasp_rate,
+            100.0 * d.hold_success
+        );
+    }
 }
 
 /// Runs `vgrasp eval`.
@@ -894,9 +1132,23 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     let loaded = crate::episode::load_policy(args.run.as_deref(), args.policy.as_deref())?;
     let mut cfg = loaded.config.clone();
     if args.baseline {
-        cfg.env.action_mode = vg_env::ActionMode::Residual;
+        cfg.env = baseline_env(&cfg.env);
     }
-    let (_, reference) = reference_or_default(args.reference.as_deref())?;
+    // the baseline plays no policy: any reference goes
+    let chosen = loaded.reference(
+        args.reference.as_deref(),
+        args.allow_other_reference || args.baseline,
+    )?;
+    let other = chosen.other && !args.baseline;
+    if other {
+        log::warn!(
+            "playing {} on {}, not the reference it was trained on",
+            loaded.path.display(),
+            chosen.reference.path.display()
+        );
+    }
+    let reference = &chosen.reference.motion;
+    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
     let kind: ObjectKind = args.object.parse()?;
     let driver = if args.baseline {
         crate::episode::Driver::Zero
@@ -907,21 +1159,40 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         crate::record::check_output(p)?;
     }
     let label = if args.baseline {
-        "baseline: reference feedforward".to_string()
+        BASELINE_LABEL.to_string()
+    } else if other {
+        format!(
+            "{} (on another reference than its own)",
+            loaded.path.display()
+        )
     } else {
         loaded.path.display().to_string()
     };
     let case = EvalCase {
         env: &cfg.env,
-        hand: &args.hand,
-        reference: &reference,
+        hand: &hand,
+        reference,
         kind,
         lambda: args.lambda,
         jitter: args.jitter,
         episodes: args.episodes,
         seed: args.seed,
     };
-    let (summary, recorded) = evaluate(&case, &driver, &label, args.record.is_some())?;
+    let (mut summary, recorded) = evaluate(&case, &driver, &label, args.record.is_some())?;
+    if args.compare_baseline {
+        let env = baseline_env(&cfg.env);
+        let base_case = EvalCase { env: &env, ..case };
+        let (base, _) = evaluate(
+            &base_case,
+            &crate::episode::Driver::Zero,
+            BASELINE_LABEL,
+            false,
+        )?;
+        summary = summary.with_baseline(base);
+    }
+    summary.reference = Some(chosen.reference.path.display().to_string());
+    summary.reference_sha256 = Some(chosen.reference.sha256.clone());
+    summary.other_reference = other;
     if let Some(p) = &args.record {
         let episodes: Vec<_> = recorded
             .iter()

@@ -10,6 +10,7 @@ mod learn;
 mod plot;
 mod plotcmd;
 mod pose;
+mod provenance;
 mod reconstruct;
 mod record;
 mod render;

@@ -10,7 +10,7 @@ use vg_filter::Motion;
 
 use crate::episode::{Driver, load_policy, run_episode};
 use crate::experiment::{Row, draw_morphology, draw_sweep};
-use crate::learn::{EvalCase, evaluate, hand_spec, reference_or_default};
+use crate::learn::{EvalCase, evaluate, hand_spec};
 use crate::plot::{STAGE_COLORS, Series, plot_joints};
 
 /// What to plot.
@@ -31,9 +31,13 @@ pub struct Source {
     /// A policy file (default: the bundled policy).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Reference motion (default: the bundled one).
+    /// Reference motion (default: the policy's own). Another one than the policy's is refused
+    /// unless --allow-other-reference.
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Play the policy on a --reference other than its own.
+    #[arg(long)]
+    pub allow_other_reference: bool,
     /// Object: sphere, cube or cylinder.
     #[arg(long, default_value = "sphere")]
     pub object: String,
@@ -76,9 +80,9 @@ pub struct JointsArgs {
     /// Size factor.
     #[arg(long, default_value_t = 0.75)]
     lambda: f64,
-    /// Hand.
-    #[arg(long, default_value = "normal")]
-    hand: String,
+    /// Hand (default: the policy's).
+    #[arg(long)]
+    hand: Option<String>,
     /// Output PNG or SVG.
     #[arg(short, long, default_value = "joints.png")]
     output: PathBuf,
@@ -124,11 +128,11 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     let s = &a.source;
     let kind: ObjectKind = s.object.parse()?;
     let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
-    let (_, reference) = reference_or_default(s.reference.as_deref())?;
+    let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
+    let reference = chosen.reference.motion;
     let label = lp.path.display().to_string();
     let driver = lp.driver();
-    let mut base_env = lp.config.env.clone();
-    base_env.action_mode = vg_env::ActionMode::Residual;
+    let base_env = crate::learn::baseline_env(&lp.config.env);
     let one = |lambda: f64, hand: &str| -> Result<Row> {
         let case = |env| EvalCase {
             env,
@@ -156,6 +160,7 @@ fn sweep(a: &SweepArgs) -> Result<()> {
             ours,
             no_noise: None,
             baseline: Some(base),
+            seeds: None,
         })
     };
     let bar = indicatif::ProgressBar::new((lambdas.len() + a.hands.len()) as u64);
@@ -190,8 +195,10 @@ fn joints(a: &JointsArgs) -> Result<()> {
     let s = &a.source;
     let kind: ObjectKind = s.object.parse()?;
     let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
-    let (_, reference) = reference_or_default(s.reference.as_deref())?;
-    let mut env = vg_env::GraspEnv::new(lp.config.env.clone(), hand_spec(&a.hand)?, &reference)?;
+    let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
+    let reference = chosen.reference.motion;
+    let hand = a.hand.clone().unwrap_or_else(|| lp.config.hand.clone());
+    let mut env = vg_env::GraspEnv::new(lp.config.env.clone(), hand_spec(&hand)?, &reference)?;
     env.set_object(kind, a.lambda)?;
     let driver = lp.driver();
     let run = run_episode(&mut env, &driver, s.seed, true)?;
@@ -208,12 +215,15 @@ fn joints(a: &JointsArgs) -> Result<()> {
     let sim = deg(&|st| st.joint_angles)?;
     let refm = deg(&|st| st.reference_angles)?;
     let title = format!(
-        "simulated vs reference joint angles: {} λ = {}, hand {}, Sim {:.1}%, η {:.1}% (x: control steps)",
+        "simulated vs reference joint angles: {} λ = {}, hand {}, Sim {:.1}%, η {} (x: control steps)",
         kind.name(),
         a.lambda,
-        a.hand,
+        hand,
         100.0 * run.info.sim,
-        100.0 * run.info.eta.value
+        run.info.eta.map_or("– (no grasp)".to_string(), |e| format!(
+            "{:.1}%",
+            100.0 * e.value
+        ))
     );
     let staged = crate::fsutil::Staged::new(&a.output)?;
     plot_joints(

@@ -36,14 +36,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mean = |f: &dyn Fn(&vg_env::EpisodeInfo) -> f64| {
         episodes.iter().map(f).sum::<f64>() / episodes.len().max(1) as f64
     };
+    // η exists only for the episodes whose five tips were all in contact at once
+    let etas: Vec<f64> = episodes
+        .iter()
+        .filter_map(|e| e.eta.map(|e| e.value))
+        .collect();
+    let eta = if etas.is_empty() {
+        "–".to_string()
+    } else {
+        format!(
+            "{:.1}%",
+            100.0 * etas.iter().sum::<f64>() / etas.len() as f64
+        )
+    };
     println!(
-        "{} control steps in {secs:.2} s ({:.0} steps/s); {} episodes: return {:.2}, Sim {:.1}%, eta {:.1}%",
+        "{} control steps in {secs:.2} s ({:.0} steps/s); {} episodes: return {:.2}, Sim {:.1}%, grasp rate {:.0}%, eta {eta}",
         steps * n,
         (steps * n) as f64 / secs,
         episodes.len(),
         mean(&|e| e.episode_return),
         100.0 * mean(&|e| e.sim),
-        100.0 * mean(&|e| e.eta.value)
+        100.0 * etas.len() as f64 / episodes.len().max(1) as f64,
     );
     Ok(())
 }

@@ -49,7 +49,7 @@ use rapier3d::prelude::{
 };
 use serde::{Deserialize, Serialize};
 use vg_filter::{Motion, NUM_JOINTS};
-use vg_hand::sim::{isometry, pose};
+use vg_hand::sim::{isometry, pose, vector3};
 use vg_hand::{Hand, HandBuilder, HandSpec, Kinematics, NUM_LINKS, SimConfig, groups};
 
 use crate::EnvError;
@@ -122,14 +122,15 @@ pub struct EnvConfig {
     /// Natural frequency of contacts with fixed bodies (the object on its support during an
     /// episode, the palm), Hz. Default: [`SimConfig`]'s (60).
     pub static_contact_frequency: f64,
-    /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]).
-    /// Default `[8, 4]`: substeps of 1/240 s at the default dt, converged where the training
-    /// settings are not. A policy trained at dt 1/60 (sphere, λ 0.75, 10 episodes) held in 10 of
-    /// 10 there at 4 x 4 and in 6 of 10 at 2 x 2; run at dt 1/30 it held in 5 of 10 at 4 x 4
-    /// and in 10 of 10 at 8 x 4 (λ 0.5 / 1.0: 7 / 8 of 10, 6 / 7 at 1/60 with 4 x 4). Stepping
-    /// 8 x 4 costs nothing that matters after an episode.
-    /// `[solver-iterations, pgs-iterations]` measures the hold at the training settings.
-    pub hold_solver: [usize; 2],
+    /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]), when
+    /// they are to differ from the training settings. Default: unset, the hold is measured at
+    /// `solver-iterations` and `pgs-iterations`, the settings the policy was trained with.
+    ///
+    /// A converged solver holds more than the policy's own physics does (a policy trained at
+    /// dt 1/30 held in 5 of 10 at 4 x 4 and in 10 of 10 at 8 x 4), so a hold measured at other
+    /// settings is named as such wherever it is reported ([`HoldResult::solver`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold_solver: Option<[usize; 2]>,
     /// How the hand holds during the hold test. Default `keep-control`.
     pub hold_grip: HoldGrip,
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
@@ -140,7 +141,9 @@ pub struct EnvConfig {
     pub action_mode: ActionMode,
     /// Gain of the reference feedback in `residual` mode, 1/s. Default 10.
     pub residual_gain: f64,
-    /// A fingertip touches the object when its surface is within this distance, m. Default 0.002.
+    /// A fingertip is *near* the object when its surface is within this distance, m. Default
+    /// 0.002. The reward's contact (Eq. 14-15) is this proximity, a shaping signal; the metrics
+    /// (η, the grasp rate, [`StepInfo::tip_contact`]) use physical contact instead.
     pub contact_tolerance: f64,
     /// Append the object's offset from the fingertip centroid (3 values, palm frame) to the
     /// observation: [`OBS_DIM_OBJECT`] values instead of the paper's [`OBS_DIM`]. Default false.
@@ -168,7 +171,7 @@ impl Default for EnvConfig {
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
-            hold_solver: [8, 4],
+            hold_solver: None,
             hold_grip: HoldGrip::KeepControl,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
@@ -212,10 +215,11 @@ impl EnvConfig {
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));
         }
-        if self.hold_solver.contains(&0) {
+        if let Some(h) = self.hold_solver
+            && h.contains(&0)
+        {
             return Err(EnvError::Config(format!(
-                "env.hold-solver: both counts must be at least 1, got {:?}",
-                self.hold_solver
+                "env.hold-solver: both counts must be at least 1, got {h:?}"
             )));
         }
         self.sim_config().validate().map_err(|e| match e {
@@ -262,8 +266,13 @@ impl EnvConfig {
 pub struct StepInfo {
     /// Every reward term.
     pub reward: RewardTerms,
-    /// Which fingertips touch the object.
+    /// Which fingertips are in physical contact with the object: the narrow phase reports a
+    /// contact pair between the tip and the object with a positive normal impulse during this
+    /// control step. Reset has stepped nothing, so its tips are never in contact.
     pub tip_contact: [bool; 5],
+    /// Which fingertips are within `contact-tolerance` of the object's surface (the reward's
+    /// contact; a tip can be near without pressing).
+    pub tip_near: [bool; 5],
     /// Deepest penetration of any hand collider into the object this step, m (≥ 0).
     pub penetration: f64,
     /// Set on the step that ends an episode.
@@ -279,11 +288,12 @@ pub struct EpisodeInfo {
     pub length: usize,
     /// Sim(X, Y) of Eq. 18, a fraction.
     pub sim: f64,
-    /// η of Eq. 19.
-    pub eta: Eta,
-    /// Steps each fingertip spent touching the object.
+    /// η of Eq. 19, at the first step with all five fingertips in contact; `None` when there
+    /// was no such step: no grasp, and no η.
+    pub eta: Option<Eta>,
+    /// Steps each fingertip spent in physical contact with the object.
     pub tip_contact_steps: [usize; 5],
-    /// First step with all five tips touching.
+    /// First step with all five tips in contact.
     pub all_tips_step: Option<usize>,
     /// Deepest penetration over the episode, mm.
     pub max_penetration_mm: f64,
@@ -315,13 +325,38 @@ pub struct Step<'a> {
     pub info: &'a StepInfo,
 }
 
+/// How long the hold test runs, s.
+pub const HOLD_SECONDS: f64 = 2.0;
+/// The hold test passes when the object ends within this distance of where it was relative to
+/// the palm, m.
+pub const HOLD_MAX_DISPLACEMENT: f64 = 0.005;
+/// ... and moves slower than this at the end, m/s.
+pub const HOLD_MAX_SPEED: f64 = 0.01;
+
 /// The outcome of the hold test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct HoldResult {
-    /// How far the object moved while the hand held its final pose under gravity, m.
+    /// How far the object's centre moved relative to the palm while the hand held it under
+    /// gravity, m (infinite when the physics blew up).
     pub displacement: f64,
-    /// `displacement < 0.02` m.
+    /// The object's speed relative to the palm at the end, m/s.
+    pub speed: f64,
+    /// `displacement < HOLD_MAX_DISPLACEMENT` and `speed < HOLD_MAX_SPEED`.
     pub success: bool,
+    /// The `[solver-iterations, pgs-iterations]` it was measured at.
+    pub solver: [usize; 2],
+    /// True when that is the training settings (no `hold-solver` override).
+    pub at_training_solver: bool,
+    /// Its length, s.
+    pub seconds: f64,
+}
+
+impl HoldResult {
+    /// The pass rule: within [`HOLD_MAX_DISPLACEMENT`] of its start relative to the palm and
+    /// slower than [`HOLD_MAX_SPEED`].
+    pub fn passes(displacement: f64, speed: f64) -> bool {
+        displacement < HOLD_MAX_DISPLACEMENT && speed < HOLD_MAX_SPEED
+    }
 }
 
 /// The reference motion at the control rate, with everything the reward needs precomputed.
@@ -400,6 +435,42 @@ struct Scene {
     hand: Hand,
     object: RigidBodyHandle,
     object_collider: ColliderHandle,
+}
+
+impl Scene {
+    /// Which tips the last physics step's solver pushed against the object: the narrow phase
+    /// holds a contact pair between the tip ball and the object whose normal impulse is
+    /// positive. Proximity alone (a pair within the prediction distance the solver never had to
+    /// push apart) does not count.
+    fn tips_in_contact(&self) -> [bool; 5] {
+        let tips = self.hand.tip_colliders();
+        std::array::from_fn(|i| {
+            self.world
+                .contact_pair(tips[i], self.object_collider)
+                .is_some_and(|p| p.total_impulse_magnitude() > 0.0)
+        })
+    }
+
+    /// The palm's pose (its rigid body: fixed today, but the hold is judged relative to it).
+    fn palm(&self) -> Isometry3<f64> {
+        isometry(self.world.bodies[self.hand.palm_body()].position())
+    }
+
+    /// The object's centre of mass in the palm frame, m.
+    fn object_in_palm(&self) -> Vector3<f64> {
+        let com = Point3::from(vector3(self.world.bodies[self.object].translation()));
+        self.palm().inverse_transform_point(&com).coords
+    }
+
+    /// The object's velocity relative to the palm, palm frame, m/s.
+    fn object_velocity_in_palm(&self) -> Vector3<f64> {
+        let o = &self.world.bodies[self.object];
+        let p = &self.world.bodies[self.hand.palm_body()];
+        let r = vector3(o.translation()) - vector3(p.translation());
+        // the palm's point under the object moves at v_palm + ω_palm × r
+        let rel = vector3(o.linvel()) - vector3(p.linvel()) - vector3(p.angvel()).cross(&r);
+        self.palm().inverse_transform_vector(&rel)
+    }
 }
 
 /// One grasping environment. Gymnasium semantics: [`GraspEnv::reset`] then [`GraspEnv::step`]
@@ -525,7 +596,7 @@ impl GraspEnv {
         self.done = false;
         let measured = self.measure();
         self.info = StepInfo {
-            tip_contact: measured.tip_contact,
+            tip_near: measured.tip_near,
             ..StepInfo::default()
         };
         self.write_obs(&measured);
@@ -615,6 +686,7 @@ impl GraspEnv {
         }
         self.last_action = *action;
         let targets = self.velocity_targets(action);
+        let mut touching = [false; 5];
         {
             let scene = self.scene.as_mut().expect("checked above");
             scene
@@ -622,15 +694,20 @@ impl GraspEnv {
                 .set_joint_velocity_targets(&mut scene.world, &targets);
             for _ in 0..self.cfg.substeps {
                 scene.world.step();
+                let now = scene.tips_in_contact();
+                for (t, n) in touching.iter_mut().zip(now) {
+                    *t |= n;
+                }
             }
         }
         self.t += 1;
         let blew_up = !self.scene_is_finite();
-        let m = if blew_up {
+        let mut m = if blew_up {
             Measured::default()
         } else {
             self.measure()
         };
+        m.tip_contact = if blew_up { [false; 5] } else { touching };
         let phase = self.t as f64 / self.reference.steps() as f64;
         let r = &self.reference;
         let k = self.t.min(r.steps());
@@ -647,7 +724,7 @@ impl GraspEnv {
             vel_error_sum,
             tip_error_sum,
             tip_surface_dist: m.tip_dist.map(|d| d.max(0.0)),
-            tip_contact: m.tip_contact,
+            tip_contact: m.tip_near,
             centroid_dist: m.centroid_dist(),
         });
         let reward = if blew_up { 0.0 } else { terms.total };
@@ -667,6 +744,7 @@ impl GraspEnv {
         self.info = StepInfo {
             reward: terms,
             tip_contact: m.tip_contact,
+            tip_near: m.tip_near,
             penetration: m.penetration,
             episode: None,
         };
@@ -687,14 +765,7 @@ impl GraspEnv {
     fn episode_info(&self, lost: bool, blew_up: bool) -> EpisodeInfo {
         let r = &self.reference.angles[1..=self.t.min(self.reference.steps())];
         let sim = sim_lcss(&self.sim_angles, r, self.cfg.sim_d_min);
-        let eta = self
-            .eta
-            .eta(self.lambda, self.cfg.object.base_size)
-            .unwrap_or(Eta {
-                value: f64::NAN,
-                step: 0,
-                all_tips_touched: false,
-            });
+        let eta = self.eta.eta(self.lambda, self.cfg.object.base_size);
         EpisodeInfo {
             episode_return: self.ret,
             length: self.t,
@@ -741,7 +812,7 @@ impl GraspEnv {
                 }
             }
         }
-        let tip_contact = tip_dist.map(|d| d < self.cfg.contact_tolerance);
+        let tip_near = tip_dist.map(|d| d < self.cfg.contact_tolerance);
         let centroid = vg_hand::kinematics::centroid(&tips);
         let limit_violation = s.hand.limit_violation(&angles);
         Measured {
@@ -752,7 +823,9 @@ impl GraspEnv {
             angvel: vels.map(|v| v.angular),
             tips,
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
-            tip_contact,
+            tip_near,
+            // set by `step` from the solver's impulses
+            tip_contact: [false; 5],
             centroid_offset: com - centroid,
             object_distance: com.coords.norm(),
             penetration,
@@ -790,10 +863,17 @@ impl GraspEnv {
     /// The hold test of a finished episode: the motors hold the final pose (as `hold-grip`
     /// says: by default the controller keeps its last action), the support is removed (the
     /// object turns dynamic, with the object's `damping`) and the world runs `seconds` under
-    /// gravity with the `hold-solver` iterations; reports how far the object moved.
+    /// gravity at the training solver settings (or `hold-solver`'s, when set). It passes when
+    /// the object ends within [`HOLD_MAX_DISPLACEMENT`] of where it was relative to the palm
+    /// and moves slower than [`HOLD_MAX_SPEED`] relative to it ([`HoldResult::passes`]);
+    /// [`HOLD_SECONDS`] is the length every report uses.
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
         let steps = (seconds / self.cfg.dt()).round() as usize;
         let grip = self.cfg.hold_grip;
+        let solver = self
+            .cfg
+            .hold_solver
+            .unwrap_or([self.cfg.solver_iterations, self.cfg.pgs_iterations]);
         let Some(s) = self.scene.as_mut() else {
             return Err(EnvError::NeedsReset);
         };
@@ -801,7 +881,7 @@ impl GraspEnv {
             let angles = s.hand.joint_angles(&s.world);
             s.hand.set_joint_position_targets(&mut s.world, &angles);
         }
-        let start = s.world.bodies[s.object].translation();
+        let start = s.object_in_palm();
         {
             let damping = self.cfg.object.damping as f32;
             let rb = &mut s.world.bodies[s.object];
@@ -811,8 +891,8 @@ impl GraspEnv {
         }
         // the next reset builds a new world, so these need no restoring
         let p = &mut s.world.integration_parameters;
-        p.num_solver_iterations = self.cfg.hold_solver[0];
-        p.num_internal_pgs_iterations = self.cfg.hold_solver[1];
+        p.num_solver_iterations = solver[0];
+        p.num_internal_pgs_iterations = solver[1];
         for k in 0..steps {
             // once a control period, as during the episode
             let targets = (grip == HoldGrip::KeepControl && k % self.cfg.substeps == 0)
@@ -824,13 +904,20 @@ impl GraspEnv {
             s.world.step();
         }
         let s = self.scene.as_ref().expect("checked above");
-        let end = s.world.bodies[s.object].translation();
-        let d = f64::from((end - start).length());
+        let (end, vel) = (s.object_in_palm(), s.object_velocity_in_palm());
+        let d = (end - start).norm();
+        let v = vel.norm();
         let displacement = if d.is_finite() { d } else { f64::INFINITY };
+        let speed = if v.is_finite() { v } else { f64::INFINITY };
         self.done = true;
         Ok(HoldResult {
             displacement,
-            success: displacement < 0.02,
+            speed,
+            success: HoldResult::passes(displacement, speed),
+            solver,
+            at_training_solver: self.cfg.hold_solver.is_none()
+                || solver == [self.cfg.solver_iterations, self.cfg.pgs_iterations],
+            seconds,
         })
     }
 
@@ -909,6 +996,9 @@ struct Measured {
     angvel: [Vector3<f64>; NUM_LINKS],
     tips: [Point3<f64>; 5],
     tip_dist: [f64; 5],
+    /// Within `contact-tolerance` of the object.
+    tip_near: [bool; 5],
+    /// In physical contact with the object (positive normal impulse) during the step.
     tip_contact: [bool; 5],
     /// The object's centre of mass minus the fingertip centroid, palm frame.
     centroid_offset: Vector3<f64>,

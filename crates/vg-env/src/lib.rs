@@ -35,8 +35,8 @@ pub mod scene;
 
 pub use check::check_env;
 pub use env::{
-    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HoldGrip, HoldResult, OBS_DIM,
-    OBS_DIM_OBJECT, Step, StepInfo,
+    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HOLD_MAX_DISPLACEMENT, HOLD_MAX_SPEED,
+    HOLD_SECONDS, HoldGrip, HoldResult, OBS_DIM, OBS_DIM_OBJECT, Step, StepInfo,
 };
 pub use objects::{ObjectConfig, ObjectKind, PalmAxis};
 pub use pool::{AutoresetMode, EnvPool};

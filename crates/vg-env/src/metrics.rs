@@ -38,51 +38,43 @@ pub fn sim_lcss(x: &[[f64; 20]], y: &[[f64; 20]], d_min: f64) -> f64 {
 pub struct Eta {
     /// `|Δc| / (λ · base size)`, a fraction.
     pub value: f64,
-    /// The step it was measured at.
+    /// The step it was measured at: the first with all five fingertips in contact.
     pub step: usize,
-    /// False when no step had all five fingertips touching: `value` is then the last step's.
-    pub all_tips_touched: bool,
 }
 
-/// Tracks η over an episode: the centroid deviation at the first step where all five tips
-/// touch the object, divided by `λ` times the object's base size; the last step's if that
-/// never happens.
+/// Tracks η over an episode: the centroid deviation at the first step where all five tips are
+/// in contact with the object, divided by `λ` times the object's base size.
+///
+/// η is defined only at that step (the paper's `t'`). An episode where the five tips are never
+/// in contact at once is a failed grasp and has no η: [`EtaTracker::eta`] is `None`, never a
+/// stand-in such as the last step's distance.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EtaTracker {
     first_all: Option<(usize, f64)>,
-    last: Option<(usize, f64)>,
 }
 
 impl EtaTracker {
-    /// Records a step: its index, the centroid deviation (metres) and whether all tips touch.
+    /// Records a step: its index, the centroid deviation (metres) and whether all tips are in
+    /// contact.
     pub fn record(&mut self, step: usize, centroid_dist: f64, all_touch: bool) {
         if all_touch && self.first_all.is_none() {
             self.first_all = Some((step, centroid_dist));
         }
-        self.last = Some((step, centroid_dist));
     }
 
-    /// The first step with all five tips touching, if any.
+    /// The first step with all five tips in contact, if any.
     pub fn all_tips_step(&self) -> Option<usize> {
         self.first_all.map(|(s, _)| s)
     }
 
-    /// η for an object of size `lambda * base_size` metres; `None` before any step.
+    /// η for an object of size `lambda * base_size` metres; `None` when the five tips were
+    /// never in contact at once (no grasp).
     pub fn eta(&self, lambda: f64, base_size: f64) -> Option<Eta> {
         let scale = lambda * base_size;
-        match (self.first_all, self.last) {
-            (Some((step, d)), _) => Some(Eta {
-                value: d / scale,
-                step,
-                all_tips_touched: true,
-            }),
-            (None, Some((step, d))) => Some(Eta {
-                value: d / scale,
-                step,
-                all_tips_touched: false,
-            }),
-            (None, None) => None,
-        }
+        self.first_all.map(|(step, d)| Eta {
+            value: d / scale,
+            step,
+        })
     }
 }
 
@@ -116,11 +108,13 @@ mod tests {
     fn eta_uses_the_first_all_touch_step() {
         let mut t = EtaTracker::default();
         t.record(0, 0.05, false);
-        assert!(!t.eta(0.5, 0.08).unwrap().all_tips_touched);
+        // no step with all five tips in contact: no grasp, no η (not the last step's distance)
+        assert_eq!(t.eta(0.5, 0.08), None);
+        assert_eq!(t.all_tips_step(), None);
         t.record(1, 0.002, true);
         t.record(2, 0.03, true);
         let e = t.eta(0.5, 0.08).unwrap();
-        assert_eq!((e.step, e.all_tips_touched), (1, true));
+        assert_eq!(e.step, 1);
         assert!((e.value - 0.002 / 0.04).abs() < 1e-12);
         assert_eq!(t.all_tips_step(), Some(1));
     }

@@ -62,7 +62,8 @@ pub struct SceneState {
     pub tip_centroid: Point3<f64>,
     /// The object's pose (its centre of mass and shape frame).
     pub object_pose: Isometry3<f64>,
-    /// Which fingertips touch the object.
+    /// Which fingertips are in physical contact with the object (see
+    /// [`crate::StepInfo::tip_contact`]).
     pub tip_contact: [bool; 5],
     /// Simulated joint angles, [`vg_filter::JOINT_NAMES`] order.
     pub joint_angles: [f64; 20],

@@ -44,7 +44,12 @@ fn an_episode_has_the_documented_shape() {
     assert_eq!(steps, 59);
     assert_eq!(info.length, 59);
     assert!((0.0..=1.0).contains(&info.sim));
-    assert!(info.eta.value.is_finite());
+    // η exists only at a step with all five tips in contact, and is then that step's
+    assert_eq!(info.eta.map(|e| e.step), info.all_tips_step);
+    assert!(
+        info.eta
+            .is_none_or(|e| e.value.is_finite() && e.value >= 0.0)
+    );
     assert!(
         env.step(&[0.0; ACT_DIM]).is_err(),
         "stepping a finished episode is an error"
@@ -92,7 +97,7 @@ fn tracking_the_reference_closes_on_the_object_without_penetrating() {
         "limit violation {} deg",
         ep.max_limit_violation_deg
     );
-    let hold = env.hold_test(1.0).unwrap();
+    let hold = env.hold_test(vg_env::HOLD_SECONDS).unwrap();
     assert!(hold.displacement.is_finite());
 }
 
@@ -106,7 +111,7 @@ fn sphere_env(mut cfg: EnvConfig, lambda: f64) -> GraspEnv {
 }
 
 /// The reference played by the `residual` feedforward alone (zero actions) on a sphere, then
-/// the hold test with `grip`.
+/// the hold test with `grip` (2 s, at the training solver settings).
 fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
     let cfg = EnvConfig {
         action_mode: ActionMode::Residual,
@@ -120,24 +125,36 @@ fn feedforward_hold(lambda: f64, grip: HoldGrip) -> HoldResult {
             break;
         }
     }
-    env.hold_test(1.0).unwrap()
+    env.hold_test(vg_env::HOLD_SECONDS).unwrap()
 }
 
 #[test]
-fn the_hold_test_keeps_the_grip_the_episode_ended_with() {
-    // the reference closes onto the sphere it was solved for (λ 0.75; the feedforward alone
-    // holds from λ 0.74-0.76 up, depending on the solver settings), inside a slightly larger
-    // one: the feedforward keeps pressing toward it, so the sphere stays; locking the measured
-    // pose takes the squeeze away
+fn the_hold_test_passes_a_closed_grip_and_fails_an_open_hand() {
+    // the reference closes onto the sphere it was solved for (λ 0.75) inside a slightly larger
+    // one: the feedforward keeps pressing toward it, so the sphere stays within 5 mm of the palm
     let keep = feedforward_hold(0.8, HoldGrip::KeepControl);
-    let lock = feedforward_hold(0.8, HoldGrip::LockPose);
-    assert!(keep.success, "kept grip let go: {} m", keep.displacement);
     assert!(
-        keep.displacement < lock.displacement,
-        "keep-control {} m, lock-pose {} m",
-        keep.displacement,
-        lock.displacement
+        keep.success && keep.at_training_solver && keep.solver == [4, 4],
+        "kept grip: {keep:?}"
     );
+    // a hand that never closes (zero velocity targets) lets the sphere fall out
+    let mut env = sphere_env(EnvConfig::default(), 0.8);
+    while env.step(&[0.0; ACT_DIM]).unwrap().info.episode.is_none() {}
+    let open = env.hold_test(vg_env::HOLD_SECONDS).unwrap();
+    assert!(
+        !open.success && open.displacement > 0.05,
+        "open hand: {open:?}"
+    );
+}
+
+#[test]
+fn the_hold_rule_needs_both_a_small_displacement_and_a_slow_object() {
+    assert!(HoldResult::passes(0.004, 0.005));
+    // 6 mm relative to the palm fails, however still the object is at the end
+    assert!(!HoldResult::passes(0.006, 0.0));
+    // within 5 mm but still sliding at 2 cm/s fails
+    assert!(!HoldResult::passes(0.004, 0.02));
+    assert!(!HoldResult::passes(f64::INFINITY, f64::INFINITY));
 }
 
 #[test]
@@ -260,7 +277,7 @@ fn bad_configs_name_the_field() {
         ),
         (
             EnvConfig {
-                hold_solver: [4, 0],
+                hold_solver: Some([4, 0]),
                 ..Default::default()
             },
             "env.hold-solver",
@@ -486,11 +503,15 @@ fn feedforward_on_cylinder(length: f64) -> vg_env::EpisodeInfo {
 #[test]
 fn the_sphere_grasp_closes_on_the_default_cylinder() {
     let e = feedforward_on_cylinder(vg_env::ObjectConfig::default().cylinder_length);
+    // the thumb and three fingers press on it; the little finger only comes near (within
+    // contact-tolerance), so by physical contact the feedforward alone never grasps it
+    let pressing = e.tip_contact_steps.iter().filter(|&&n| n > 0).count();
     assert!(
-        e.sim > 0.95 && e.all_tips_step.is_some(),
-        "default cylinder: Sim {:.1}%, all tips at {:?}",
+        e.sim > 0.95 && pressing == 4 && e.eta.is_none(),
+        "default cylinder: Sim {:.1}%, tips in contact for {:?} steps, η {:?}",
         100.0 * e.sim,
-        e.all_tips_step
+        e.tip_contact_steps,
+        e.eta
     );
     // a cylinder 1.5 diameters long blocks the thumb and the little finger at their knuckles
     let long = feedforward_on_cylinder(1.5);

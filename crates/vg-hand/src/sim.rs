@@ -807,7 +807,8 @@ fn vec3(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
-fn vector3(v: Vector) -> Vector3<f64> {
+/// A rapier (f32) vector as a nalgebra f64 vector.
+pub fn vector3(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x.into(), v.y.into(), v.z.into())
 }
 

@@ -148,6 +148,8 @@ pub struct Policy {
     action_dim: usize,
     /// Training progress stored in a trainer's checkpoint ([`crate::Ppo::save`]).
     pub(crate) progress: Option<Progress>,
+    /// What the embedding application records beside the weights ([`Policy::set_metadata`]).
+    pub(crate) metadata: Option<serde_json::Value>,
 }
 
 /// How far a training run had got when its checkpoint was written.
@@ -201,6 +203,7 @@ impl Policy {
             obs_dim,
             action_dim,
             progress: None,
+            metadata: None,
         }
     }
 
@@ -301,6 +304,18 @@ impl Policy {
         self.save_with(path.as_ref(), &self.return_rms, None)
     }
 
+    /// What the application stored in the file with [`Policy::set_metadata`]: for vgrasp, the
+    /// digest of the reference motion and the environment settings the policy was trained in.
+    pub fn metadata(&self) -> Option<&serde_json::Value> {
+        self.metadata.as_ref()
+    }
+
+    /// Stores `metadata` in every file this policy (or its trainer) writes from now on, under
+    /// the checkpoint's `metadata` key; `None` writes none (the file is then as before).
+    pub fn set_metadata(&mut self, metadata: Option<serde_json::Value>) {
+        self.metadata = metadata;
+    }
+
     pub(crate) fn set_config(&mut self, config: PpoConfig) {
         self.config = config;
     }
@@ -343,6 +358,7 @@ impl Policy {
             obs_rms: self.obs_rms.clone(),
             return_rms: return_rms.clone(),
             progress,
+            metadata: self.metadata.clone(),
             tensors,
         };
         write_atomic(path, |w| {
@@ -421,6 +437,7 @@ impl Policy {
         policy.obs_rms = ckpt.obs_rms;
         policy.return_rms = ckpt.return_rms;
         policy.progress = ckpt.progress;
+        policy.metadata = ckpt.metadata;
         Ok(policy)
     }
 
@@ -464,6 +481,8 @@ struct Checkpoint {
     return_rms: RunningMeanStd,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     progress: Option<Progress>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    metadata: Option<serde_json::Value>,
     tensors: Vec<NamedTensor>,
 }
 

@@ -243,6 +243,12 @@ impl Ppo {
         &self.policy
     }
 
+    /// Stores `metadata` with the policy in every checkpoint and policy file written from now
+    /// on ([`Policy::set_metadata`]).
+    pub fn set_metadata(&mut self, metadata: Option<serde_json::Value>) {
+        self.policy.set_metadata(metadata);
+    }
+
     /// Env steps collected so far, summed over envs.
     pub fn global_step(&self) -> u64 {
         self.global_step

@@ -407,7 +407,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let cfg = loaded
         .as_ref()
         .map_or_else(RunConfig::default, |l| l.config.clone());
-    let (_, reference) = crate::learn::reference_or_default(args.reference.as_deref())?;
+    // a policy plays on its own reference; --reference alone is tracked
+    let reference = match &loaded {
+        Some(l) => l.reference(None, false)?.reference.motion,
+        None => crate::learn::load_reference(args.reference.as_deref().expect("no policy"))?,
+    };
     let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
     let driver = match &loaded {
         Some(l) => l.driver(),

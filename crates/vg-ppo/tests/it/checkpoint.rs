@@ -51,6 +51,33 @@ fn round_trip_gives_identical_actions() {
 }
 
 #[test]
+fn metadata_travels_with_the_checkpoint_and_the_policy() {
+    let (mut ppo, env) = trained();
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, tagged) = (
+        dir.path().join("plain.json"),
+        dir.path().join("tagged.json"),
+    );
+    ppo.save(&plain).unwrap();
+    // none set: the file has no metadata key at all (older readers see the same file)
+    let text = std::fs::read_to_string(&plain).unwrap();
+    assert!(!text.contains("\"metadata\""));
+    assert_eq!(Policy::load(&plain).unwrap().metadata(), None);
+    let meta = serde_json::json!({"reference-sha256": "ab12", "env": {"control-hz": 30.0}});
+    ppo.set_metadata(Some(meta.clone()));
+    ppo.save(&tagged).unwrap();
+    let p = Policy::load(&tagged).unwrap();
+    assert_eq!(p.metadata(), Some(&meta));
+    // a resumed trainer keeps writing it, and a bare policy re-saved keeps it
+    let resumed = Ppo::load(&tagged, EnvDims::of(&env), 6).unwrap();
+    let again = dir.path().join("again.json");
+    resumed.save(&again).unwrap();
+    assert_eq!(Policy::load(&again).unwrap().metadata(), Some(&meta));
+    p.save(&again).unwrap();
+    assert_eq!(Policy::load(&again).unwrap().metadata(), Some(&meta));
+}
+
+#[test]
 fn saving_again_replaces_the_file_atomically() {
     let (mut ppo, mut env) = trained();
     let dir = tempfile::tempdir().unwrap();
