@@ -887,3 +887,83 @@ fn a_run_remembers_the_reference_it_learnt_from() {
     let e = fails(d, &["eval", "--run", "run"]);
     assert!(e.contains("changed after training"), "{e}");
 }
+
+/// `vgrasp learn` on the shared video with a tiny budget: every step runs and every output is
+/// there, the evaluation carries its baseline and the reference it learnt from.
+#[test]
+fn learn_goes_from_the_shared_video_to_a_controller() {
+    let Some(video) = crate::shared("hand-video/human_hand_video.mp4") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = crate::vgrasp(
+        d,
+        &[
+            "learn",
+            &video.to_string_lossy(),
+            "--out",
+            "x",
+            "--steps",
+            "720",
+            "--agents",
+            "8",
+            "--episodes",
+            "2",
+        ],
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    );
+    assert!(out.status.success(), "{stderr}");
+    for k in 1..=5 {
+        assert!(stderr.contains(&format!("[{k}/5]")), "step {k}: {stderr}");
+    }
+    let x = d.join("x");
+    for f in [
+        "policy.json",
+        "config.toml",
+        "reference.json",
+        "hand.toml",
+        "metrics.csv",
+        "curves.png",
+        "eval.json",
+        "grasp.gif",
+        "episodes.mcap",
+        "reconstruction/reference.json",
+        "reconstruction/reference.png",
+        "reconstruction/report.json",
+        "reconstruction/keypoints.json",
+    ] {
+        let p = x.join(f);
+        assert!(
+            p.is_file() && std::fs::metadata(&p).unwrap().len() > 0,
+            "{f}"
+        );
+    }
+    assert!(
+        std::fs::read(x.join("grasp.gif"))
+            .unwrap()
+            .starts_with(b"GIF8")
+    );
+    assert!(
+        std::fs::read(x.join("episodes.mcap"))
+            .unwrap()
+            .starts_with(b"\x89MCAP0\r\n")
+    );
+    let own = sha256_of(&x.join("reconstruction/reference.json"));
+    assert_eq!(sha256_of(&x.join("reference.json")), own);
+    let eval = crate::json(&x.join("eval.json"));
+    let row = &eval.as_array().unwrap()[0];
+    assert_eq!(row["reference_sha256"], own.as_str());
+    assert_eq!(row["episodes"], 2);
+    assert_eq!(row["baseline"]["episodes"], 2, "{row}");
+    assert!(row["vs_baseline"]["sim"].is_number());
+    // the video is no grasp of a sphere: the bundled target is not this reference's
+    assert!(stderr.contains("no target is set"), "{stderr}");
+    assert!(
+        stdout.contains("learnt from") && stdout.contains("policy / baseline"),
+        "{stdout}"
+    );
+}

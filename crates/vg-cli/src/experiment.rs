@@ -441,7 +441,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
             .chain(std::env::args().skip(1))
             .collect::<Vec<_>>()
             .join(" "),
-        reference: relative(&ref_path),
+        reference: crate::fsutil::relative_to_cwd(&ref_path),
         reference_sha256,
         policy: ours_label,
         steps_per_run: args.steps,
@@ -469,16 +469,6 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// `p` relative to the current folder when it lies inside it (reports stay machine-neutral).
-fn relative(p: &Path) -> String {
-    let cwd = std::env::current_dir().ok();
-    let p = cwd
-        .as_deref()
-        .and_then(|c| p.strip_prefix(c).ok())
-        .unwrap_or(p);
-    p.display().to_string()
 }
 
 fn pct(v: f64) -> String {

@@ -498,7 +498,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     )?;
     let meta = crate::provenance::PolicyMeta {
         reference_sha256: reference.sha256.clone(),
-        reference_source: reference.path.display().to_string(),
+        reference_source: crate::fsutil::relative_to_cwd(&reference.path),
         hand: cfg.hand.clone(),
         env: cfg.env.clone(),
     };

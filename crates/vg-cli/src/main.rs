@@ -7,6 +7,7 @@ mod experiment;
 mod export;
 mod fsutil;
 mod learn;
+mod pipeline;
 mod plot;
 mod plotcmd;
 mod pose;
@@ -41,6 +42,9 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Video → per-frame 3D hand keypoints (MediaPipe Hands, offline).
     Pose(PoseArgs),
+    /// Recording in, controller out: reconstruct, train, evaluate against the baseline, render
+    /// and record, into one run folder.
+    Learn(Box<pipeline::LearnArgs>),
     /// Train a grasping policy with PPO.
     Train(Box<learn::TrainArgs>),
     /// Evaluate a policy: Sim, eta, hold test, penetration.
@@ -154,6 +158,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(&args, !cli.quiet),
         Command::Pose(args) => run_pose(&args, !cli.quiet),
         Command::Synth(args) => synth::run(&args),
+        Command::Learn(args) => pipeline::run(&args, !cli.quiet),
         Command::Train(args) => learn::train(&args, !cli.quiet),
         Command::Eval(args) => learn::eval(&args),
         Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),

@@ -128,7 +128,9 @@ pub struct RewardInputs {
     pub tip_error_sum: f64,
     /// Per tip, the distance from the tip's surface to the object's surface, metres (≥ 0).
     pub tip_surface_dist: [f64; 5],
-    /// Per tip, whether it touches the object.
+    /// Per tip, whether it touches the object. The environment passes its proximity reading
+    /// (within `contact-tolerance`, [`crate::StepInfo::tip_near`]), a shaping signal; the
+    /// metrics use physical contact.
     pub tip_contact: [bool; 5],
     /// `|c - o|`, fingertip centroid to object centre of mass, metres.
     pub centroid_dist: f64,

@@ -1,0 +1,291 @@
+//! `vgrasp learn`: from a recording of a hand to a grasping controller in one command. Each step
+//! is the command of the same name (reconstruct, train, eval with the baseline, render, record),
+//! run one after another into one folder, which is then an ordinary run folder.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser};
+use vg_env::ObjectKind;
+
+use crate::episode::{Driver, load_policy};
+use crate::learn::{BASELINE_LABEL, EvalCase, EvalSummary, TrainArgs, baseline_env, evaluate};
+use crate::render::{RenderOptions, Renderer, View, render_gif};
+
+/// Arguments of `vgrasp learn`.
+#[derive(Debug, Args)]
+pub struct LearnArgs {
+    /// The recording: a video, a keypoints JSON, a BVH or a CSV of the 20 angles.
+    pub input: PathBuf,
+    /// Output folder: the run (policy.json, config.toml, reference.json, ...) and the
+    /// reconstruction, evaluation, GIF and MCAP.
+    #[arg(long, default_value = "runs/learn")]
+    pub out: PathBuf,
+    /// Objects to train on and evaluate: sphere, cube, cylinder (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "sphere")]
+    pub object: Vec<String>,
+    /// Size-factor range of training, `min,max` (default: the settings file's); the evaluation
+    /// uses its middle.
+    #[arg(long, value_delimiter = ',', num_args = 2)]
+    pub lambda_range: Option<Vec<f64>>,
+    /// Training budget, environment steps (default: the settings file's).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Training seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Hand: normal, long, short, irregular, or a spec TOML.
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Training settings file (default: the bundled assets/config/default.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Parallel environments (default: the settings file's).
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Evaluation episodes per object.
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// The video is mirrored (a selfie view).
+    #[arg(long)]
+    pub mirrored: bool,
+    /// Bone-name mapping for a BVH whose rig is not built in (TOML).
+    #[arg(long)]
+    pub bvh_map: Option<PathBuf>,
+    /// Frame rate of a CSV or plain keypoints input, frames/s.
+    #[arg(long)]
+    pub fps: Option<f64>,
+}
+
+#[derive(Parser)]
+struct ReconstructCli {
+    #[command(flatten)]
+    args: crate::reconstruct::ReconstructArgs,
+}
+
+fn is_video(p: &Path) -> bool {
+    p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        ["mp4", "mov", "avi", "mkv", "webm", "m4v"].contains(&e.to_ascii_lowercase().as_str())
+    })
+}
+
+fn step(k: usize, what: &str) {
+    #[allow(clippy::print_stderr)]
+    {
+        eprintln!("[{k}/5] {what}");
+    }
+}
+
+/// Runs `vgrasp learn`.
+#[allow(clippy::print_stdout)]
+pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
+    let start = Instant::now();
+    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
+    anyhow::ensure!(
+        args.input.is_file(),
+        "{}: no such input file",
+        args.input.display()
+    );
+    let kinds: Vec<ObjectKind> = args
+        .object
+        .iter()
+        .map(|k| k.parse::<ObjectKind>())
+        .collect::<Result<_, _>>()?;
+    let out = &args.out;
+    let rec_dir = out.join("reconstruction");
+    std::fs::create_dir_all(&rec_dir)
+        .with_context(|| format!("{}: cannot create the folder", rec_dir.display()))?;
+    let p = |name: &str| rec_dir.join(name);
+    let s = |p: PathBuf| p.display().to_string();
+
+    // 1. reconstruct (pose first, for a video)
+    step(
+        1,
+        &format!(
+            "reconstructing {}{}",
+            args.input.display(),
+            if is_video(&args.input) {
+                " (pose with MediaPipe first)"
+            } else {
+                ""
+            }
+        ),
+    );
+    let mut argv = vec![
+        "reconstruct".to_string(),
+        s(args.input.clone()),
+        "-o".into(),
+        s(p("reference.json")),
+        "--plot".into(),
+        s(p("reference.png")),
+        "--report".into(),
+        s(p("report.json")),
+    ];
+    if is_video(&args.input) {
+        argv.extend(["--keypoints-out".into(), s(p("keypoints.json"))]);
+    }
+    if args.mirrored {
+        argv.push("--mirrored".into());
+    }
+    if let Some(m) = &args.bvh_map {
+        argv.extend(["--bvh-map".into(), s(m.clone())]);
+    }
+    if let Some(f) = args.fps {
+        argv.extend(["--fps".into(), f.to_string()]);
+    }
+    let rec = ReconstructCli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
+    crate::reconstruct::run(&rec.args, progress)?;
+
+    // 2. train on it
+    step(2, &format!("training on it into {}", out.display()));
+    crate::learn::train(
+        &TrainArgs {
+            reference: Some(p("reference.json")),
+            object: Some(args.object.clone()),
+            lambda_range: args.lambda_range.clone(),
+            hand: args.hand.clone(),
+            mode: None,
+            action_mode: None,
+            agents: args.agents,
+            steps: args.steps,
+            seed: args.seed,
+            config: args.config.clone(),
+            out: out.clone(),
+            resume: false,
+            record: None,
+        },
+        progress,
+    )?;
+
+    // 3. evaluate, with the baseline on the same episodes
+    let lp = load_policy(Some(out), None)?;
+    let chosen = lp.reference(None, false)?;
+    let [lo, hi] = lp.config.env.object.lambda_range;
+    let lambda = 0.5 * (lo + hi);
+    step(
+        3,
+        &format!(
+            "evaluating on {} at λ {lambda} ({} episodes each, 5 mm placement noise), against the reference played without learning",
+            args.object.join(", "),
+            args.episodes
+        ),
+    );
+    let base_env = baseline_env(&lp.config.env);
+    let mut rows: Vec<EvalSummary> = Vec::new();
+    let mut recorded = Vec::new();
+    for &kind in &kinds {
+        let case = EvalCase {
+            env: &lp.config.env,
+            hand: &lp.config.hand,
+            reference: &chosen.reference.motion,
+            kind,
+            lambda,
+            jitter: 0.005,
+            episodes: args.episodes,
+            seed: 1000,
+        };
+        let (summary, mut runs) = evaluate(&case, &lp.driver(), &s(lp.path.clone()), true)?;
+        let base_case = EvalCase {
+            env: &base_env,
+            ..case
+        };
+        let (base, _) = evaluate(&base_case, &Driver::Zero, BASELINE_LABEL, false)?;
+        let mut summary = summary.with_baseline(base);
+        summary.reference = Some(s(chosen.reference.path.clone()));
+        summary.reference_sha256 = Some(chosen.reference.sha256.clone());
+        rows.push(summary);
+        recorded.extend(runs.drain(..1));
+    }
+    crate::fsutil::write_atomic(
+        &out.join("eval.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+
+    // 4. render the first object's first episode
+    step(4, "rendering the first evaluation episode");
+    crate::render::quiet_headless_vulkan();
+    let mut renderer = Renderer::new()?;
+    let gif_opts = RenderOptions {
+        width: 480,
+        height: 360,
+        view: View::ThreeQuarter,
+        reference_overlay: true,
+    };
+    let first = recorded.first().context("an evaluated episode")?;
+    render_gif(
+        &mut renderer,
+        &first.frames,
+        2,
+        &gif_opts,
+        &out.join("grasp.gif"),
+    )?;
+
+    // 5. record every object's first episode for Foxglove
+    step(5, "recording the episodes for Foxglove");
+    let episodes: Vec<_> = recorded
+        .iter()
+        .map(crate::record::RecordedEpisode::from)
+        .collect();
+    crate::record::write_mcap(&out.join("episodes.mcap"), &episodes)?;
+
+    println!(
+        "\nlearnt from {} ({} frames at {} fps, sha256 {}) in {:.0} s",
+        args.input.display(),
+        chosen.reference.motion.len(),
+        chosen.reference.motion.fps,
+        crate::provenance::short(&chosen.reference.sha256),
+        start.elapsed().as_secs_f64()
+    );
+    println!("\npolicy / baseline (the same episodes without learning):");
+    println!(
+        "{:<9} {:>15} {:>15} {:>11} {:>11}",
+        "object", "Sim %", "eta %", "grasp %", "hold %"
+    );
+    let eta = |e: Option<f64>| e.map_or("–".to_string(), |v| format!("{:.2}", 100.0 * v));
+    for r in &rows {
+        let b = r.baseline.as_deref().expect("with its baseline");
+        let pair = |a: String, b: String| format!("{a} / {b}");
+        println!(
+            "{:<9} {:>15} {:>15} {:>11} {:>11}",
+            r.object,
+            pair(
+                format!("{:.1}", 100.0 * r.sim),
+                format!("{:.1}", 100.0 * b.sim)
+            ),
+            pair(eta(r.eta), eta(b.eta)),
+            pair(
+                format!("{:.0}", 100.0 * r.grasp_rate),
+                format!("{:.0}", 100.0 * b.grasp_rate)
+            ),
+            pair(
+                format!("{:.0}", 100.0 * r.hold_success),
+                format!("{:.0}", 100.0 * b.hold_success)
+            ),
+        );
+    }
+    println!(
+        "(η only over the episodes whose five tips were all in contact at once; hold: 2 s, within 5 mm of the palm)"
+    );
+    println!("\nin {}:", out.display());
+    for (f, what) in [
+        (
+            "policy.json",
+            "the controller (vgrasp eval|render|export --run)",
+        ),
+        ("config.toml", "its training settings"),
+        ("reference.json", "the reference it learnt from"),
+        ("metrics.csv", "training metrics per update"),
+        ("curves.png", "learning curves"),
+        ("eval.json", "the evaluation above, per episode"),
+        ("grasp.gif", "the first evaluation episode"),
+        ("episodes.mcap", "one episode per object, for Foxglove"),
+        (
+            "reconstruction/",
+            "keypoints, reference, its plot and report",
+        ),
+    ] {
+        println!("    {f:<16} {what}");
+    }
+    Ok(())
+}
