@@ -212,7 +212,8 @@ fn shared_keypoints_and_bvh() {
         "the extra row is reported: {err}"
     );
     let f = assert_reference(&dir.path().join("b.json"), "final");
-    assert_eq!(f.len(), 191);
+    // 191 frames at 40 fps (4.75 s) come out at the 30 Hz control rate
+    assert_eq!(f.len(), 143);
     // the clench flexes the index knuckle
     let max_flex = f.iter().map(|r| r[4]).fold(f64::MIN, f64::max);
     assert!(max_flex > 30.0, "index flexion peaks at {max_flex}");
@@ -446,4 +447,68 @@ fn video_through_pose() {
         "mean {mean_mm:.3} mm, worst {:.2} mm",
         worst * 1000.0
     );
+}
+
+/// The ManipNet box take (a four-joint thumb, 2-DoF knuckles as wrapping Euler angles, zero
+/// end sites, 120 fps, decimetres, Unity's left-handed axes) reads through forward kinematics
+/// and the keypoint path, cut with --start/--end and resampled to 30 Hz; other rigs keep their
+/// mappings.
+#[test]
+fn manipnet_mocap_reads_through_forward_kinematics() {
+    let Some(bvh) = shared("manipnet/cube_med2/rightHand.bvh") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let b = bvh.to_str().unwrap();
+    ok(d, &["reconstruct", b, "-o", "all.json", "--until", "raw"]);
+    let all = assert_reference(&d.join("all.json"), "raw");
+    // 4611 frames at 120 fps span 38.4 s: 1153 frames at 30 Hz
+    assert_eq!(all.len(), 1153);
+    let r = json(&d.join("all.json"));
+    assert_eq!(r["fps"], 30.0, "resampled to the control rate");
+    assert_eq!(
+        r["provenance"]["input"]["details"]["bvh_keypoint_rig"],
+        "manipnet"
+    );
+    // a grasping hand flexes its fingers forwards: the middle joints' mean flexion is positive
+    // (a mirrored reading gives -20 to -90 degrees)
+    for j in [6, 10, 14, 18] {
+        let mean = all.iter().map(|f| f[j]).sum::<f64>() / all.len() as f64;
+        assert!(mean > 15.0, "joint {j}: mean flexion {mean:.1} deg");
+    }
+    // a window: seconds or input frames
+    ok(
+        d,
+        &[
+            "reconstruct",
+            b,
+            "-o",
+            "w.json",
+            "--until",
+            "raw",
+            "--start",
+            "10s",
+            "--end",
+            "1680",
+        ],
+    );
+    let w = assert_reference(&d.join("w.json"), "raw");
+    // input frames 1200..1680 (4 s at 120 fps): 120 frames at 30 Hz
+    assert_eq!(w.len(), 120);
+    let e = fails(
+        d,
+        &[
+            "reconstruct",
+            b,
+            "-o",
+            "x.json",
+            "--start",
+            "50s",
+            "--end",
+            "60s",
+        ],
+    );
+    assert!(e.contains("--start/--end") && e.contains("no frame"), "{e}");
+    assert!(!d.join("x.json").exists());
 }

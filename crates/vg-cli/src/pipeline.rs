@@ -56,6 +56,12 @@ pub struct LearnArgs {
     /// Frame rate of a CSV or plain keypoints input, frames/s.
     #[arg(long)]
     pub fps: Option<f64>,
+    /// Keep the recording from here on: seconds (`2.5s`) or a frame (`300`).
+    #[arg(long)]
+    pub start: Option<String>,
+    /// Keep the recording up to here: seconds or a frame.
+    #[arg(long)]
+    pub end: Option<String>,
 }
 
 #[derive(Parser)]
@@ -133,6 +139,12 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     }
     if let Some(f) = args.fps {
         argv.extend(["--fps".into(), f.to_string()]);
+    }
+    if let Some(v) = &args.start {
+        argv.extend(["--start".into(), v.clone()]);
+    }
+    if let Some(v) = &args.end {
+        argv.extend(["--end".into(), v.clone()]);
     }
     let rec = ReconstructCli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
     crate::reconstruct::run(&rec.args, progress)?;

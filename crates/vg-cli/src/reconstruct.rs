@@ -115,6 +115,17 @@ pub struct ReconstructArgs {
     /// Bone-name mapping for a BVH whose rig is not built in (TOML).
     #[arg(long)]
     pub bvh_map: Option<PathBuf>,
+    /// Keep the input from here on: seconds (`2.5s`) or a frame of the input (`300`).
+    #[arg(long)]
+    pub start: Option<String>,
+    /// Keep the input up to here (exclusive): seconds (`4s`) or a frame of the input.
+    #[arg(long)]
+    pub end: Option<String>,
+    /// Output rate, frames/s: a faster input is resampled to it by averaging the input frames
+    /// within half an output period of each output frame (30, the control rate: the filter's
+    /// per-frame thresholds are set for it); a slower one is kept. 0 keeps the input's rate.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps_out: f64,
     /// Number of CMA-ES windows (overrides the config).
     #[arg(long, conflicts_with = "window_frames")]
     pub windows: Option<usize>,
@@ -240,6 +251,54 @@ struct RawInput {
     extra: serde_json::Value,
 }
 
+/// An input time: `2.5s` (seconds) or `300` (a frame), as a frame index at `fps`.
+fn frame_of(s: &str, fps: f64, what: &str) -> Result<usize> {
+    let s = s.trim();
+    if let Some(secs) = s.strip_suffix('s') {
+        let v: f64 = secs.trim().parse().map_err(|_| {
+            anyhow::anyhow!("{what} {s:?}: expected seconds (2.5s) or a frame (300)")
+        })?;
+        anyhow::ensure!(v.is_finite() && v >= 0.0, "{what} {s:?}: must be >= 0");
+        Ok((v * fps).round() as usize)
+    } else {
+        s.parse::<usize>()
+            .map_err(|_| anyhow::anyhow!("{what} {s:?}: expected seconds (2.5s) or a frame (300)"))
+    }
+}
+
+/// `--start`/`--end`, then `--fps-out`.
+fn select_and_resample(m: Motion, args: &ReconstructArgs) -> Result<Motion> {
+    let n = m.len();
+    let start = args
+        .start
+        .as_deref()
+        .map(|s| frame_of(s, m.fps, "--start"))
+        .transpose()?
+        .unwrap_or(0);
+    let end = args
+        .end
+        .as_deref()
+        .map(|s| frame_of(s, m.fps, "--end"))
+        .transpose()?
+        .unwrap_or(n);
+    let m = if start > 0 || end < n {
+        m.window(start, end)
+            .map_err(|e| anyhow::anyhow!("{}: --start/--end: {e}", args.input.display()))?
+    } else {
+        m
+    };
+    anyhow::ensure!(
+        args.fps_out.is_finite() && args.fps_out >= 0.0,
+        "--fps-out must be >= 0, got {}",
+        args.fps_out
+    );
+    if args.fps_out > 0.0 {
+        Ok(m.downsample(args.fps_out)?)
+    } else {
+        Ok(m)
+    }
+}
+
 fn read_input(
     args: &ReconstructArgs,
     progress: bool,
@@ -296,12 +355,23 @@ fn read_input(
         InputFormat::Bvh => {
             let bvh = Bvh::read(path)?;
             notes.extend(bvh.warnings.iter().cloned());
-            let mapping = match &args.bvh_map {
-                Some(m) => BvhMapping::read(m)?,
-                None => BvhMapping::detect(&bvh, path)?,
-            };
-            extra = serde_json::json!({"bvh_mapping": mapping.name});
-            bvh_to_motion(&bvh, &mapping, path)?
+            let rig = vg_filter::bvh_fk::KeypointRig::detect(&bvh);
+            match (&args.bvh_map, rig) {
+                (None, Some(rig)) => {
+                    // positions through forward kinematics, then the keypoint path
+                    extra = serde_json::json!({"bvh_keypoint_rig": rig.name});
+                    let kp = vg_filter::bvh_fk::bvh_to_keypoints(&bvh, &rig, path)?;
+                    keypoints_to_motion(&kp, hand, path)?.motion
+                }
+                (map, _) => {
+                    let mapping = match map {
+                        Some(m) => BvhMapping::read(m)?,
+                        None => BvhMapping::detect(&bvh, path)?,
+                    };
+                    extra = serde_json::json!({"bvh_mapping": mapping.name});
+                    bvh_to_motion(&bvh, &mapping, path)?
+                }
+            }
         }
         InputFormat::Csv => vg_filter::csv::read_csv(path, args.fps)?,
     };
@@ -347,7 +417,7 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     for n in &input.notes {
         log::warn!("{n}");
     }
-    let raw = input.motion;
+    let raw = select_and_resample(input.motion, args)?;
     let mut reports = vec![stage_report(
         Stage::Raw,
         &raw,

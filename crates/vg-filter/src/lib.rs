@@ -19,6 +19,7 @@
 
 pub mod angles;
 pub mod bvh;
+pub mod bvh_fk;
 pub mod clip;
 pub mod csv;
 pub mod error;

@@ -122,6 +122,53 @@ impl Motion {
         Ok(Motion { fps, frames })
     }
 
+    /// Frames `start..end` (clamped to the motion); an error when that leaves none.
+    pub fn window(&self, start: usize, end: usize) -> Result<Motion, FilterError> {
+        let end = end.min(self.len());
+        if start >= end {
+            return Err(FilterError::invalid(format!(
+                "the window {start}..{end} holds no frame of the {} frames",
+                self.len()
+            )));
+        }
+        Motion::new(self.fps, self.frames[start..end].to_vec())
+    }
+
+    /// The motion at `hz` frames per second when it is faster than that (unchanged otherwise):
+    /// output frame `k` (time `k / hz`) is the mean of the input frames whose times lie within
+    /// half an output period of it, a box filter against aliasing. The output spans the input's
+    /// duration: `floor((len - 1) / fps · hz) + 1` frames.
+    pub fn downsample(&self, hz: f64) -> Result<Motion, FilterError> {
+        if !(hz.is_finite() && hz > 0.0) {
+            return Err(FilterError::invalid(format!(
+                "the output rate must be positive, got {hz}"
+            )));
+        }
+        if self.fps <= hz * (1.0 + 1e-9) {
+            return Ok(self.clone());
+        }
+        let span = (self.len() - 1) as f64 / self.fps;
+        let n = (span * hz + 1e-9).floor() as usize + 1;
+        let frames = (0..n)
+            .map(|k| {
+                let t = k as f64 / hz;
+                // input frames i with t - 1/(2 hz) <= i / fps < t + 1/(2 hz), past rounding
+                let edge = |x: f64| (x * self.fps - 1e-9).ceil().max(0.0) as usize;
+                let lo = edge(t - 0.5 / hz);
+                let hi = edge(t + 0.5 / hz).min(self.len());
+                let (lo, hi) = if lo < hi {
+                    (lo, hi)
+                } else {
+                    let i = ((t * self.fps).round() as usize).min(self.len() - 1);
+                    (i, i + 1)
+                };
+                let w = (hi - lo) as f64;
+                std::array::from_fn(|j| self.frames[lo..hi].iter().map(|f| f[j]).sum::<f64>() / w)
+            })
+            .collect();
+        Motion::new(hz, frames)
+    }
+
     /// Number of frames.
     pub fn len(&self) -> usize {
         self.frames.len()
@@ -171,6 +218,44 @@ impl Motion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn downsampling_averages_each_output_period() {
+        // 120 fps ramp of 1 degree a frame over 1 s (121 frames): 30 fps keeps the line
+        let m = Motion::new(120.0, (0..121).map(|k| [k as f64; NUM_JOINTS]).collect()).unwrap();
+        let d = m.downsample(30.0).unwrap();
+        assert_eq!((d.fps, d.len()), (30.0, 31));
+        // frame 1 (t = 1/30) averages inputs 2..=5 (times within ±1/60): 3.5
+        assert!((d.frames[1][0] - 3.5).abs() < 1e-12, "{}", d.frames[1][0]);
+        // the ends average the frames that exist
+        assert!((d.frames[0][0] - 0.5).abs() < 1e-12);
+        // alternating noise of ±1 averages away
+        let noisy = Motion::new(
+            120.0,
+            (0..121)
+                .map(|k| [if k % 2 == 0 { 1.0 } else { -1.0 }; NUM_JOINTS])
+                .collect(),
+        )
+        .unwrap();
+        let d = noisy.downsample(30.0).unwrap();
+        assert!(d.frames[5..25].iter().all(|f| f[0].abs() < 1e-12));
+        // a motion at or below the rate is kept
+        let slow = Motion::new(25.0, vec![[0.0; NUM_JOINTS]; 10]).unwrap();
+        assert_eq!(slow.downsample(30.0).unwrap(), slow);
+        assert!(m.downsample(0.0).is_err());
+    }
+
+    #[test]
+    fn a_window_keeps_its_frames_and_refuses_an_empty_one() {
+        let m = Motion::new(10.0, (0..10).map(|k| [k as f64; NUM_JOINTS]).collect()).unwrap();
+        let w = m.window(2, 5).unwrap();
+        assert_eq!(
+            w.frames.iter().map(|f| f[0]).collect::<Vec<_>>(),
+            [2.0, 3.0, 4.0]
+        );
+        assert_eq!(m.window(8, 100).unwrap().len(), 2);
+        assert!(m.window(5, 5).is_err() && m.window(12, 20).is_err());
+    }
 
     #[test]
     fn joint_names_follow_the_finger_pattern() {

@@ -1,0 +1,233 @@
+//! BVH through forward kinematics: the joints' world positions, then the 21 keypoints of the
+//! keypoint path ([`crate::keypoints::keypoints_to_motion`]). This reads rigs that a bone
+//! mapping ([`crate::bvh::BvhMapping`]) cannot describe: a thumb whose base is split into two
+//! hinges, 2-DoF knuckles stored as Euler angles that wrap through ±180°, bones that do not lie
+//! along one common local axis. Positions do not care how the rotations were split or wrapped.
+//!
+//! Built-in keypoint rigs ([`KeypointRig::builtin`]):
+//!
+//! | name | joints | units |
+//! |---|---|---|
+//! | `manipnet` | `WRIST`; `THUMB_CMC_FE → THUMB_CMC_AA → THUMB_MCP_FE → THUMB_IP_FE`; `{INDEX,MIDDLE,RING,PINKY}_{MCP → PIP_FE → DIP_FE}` | decimetres |
+//!
+//! ManipNet was recorded in Unity, whose coordinates are left-handed: read as right-handed
+//! numbers its right hand is a mirror image (every finger flexes backwards, by 20-90° at the
+//! middle joints of the shared box take). The rig negates x to undo the mirror.
+//!
+//! The keypoints (MediaPipe's 21) are the wrist, the thumb's `CMC_AA` (the metacarpal's base
+//! after both hinges), `MCP_FE` and `IP_FE`, and each finger's `MCP`, `PIP_FE` and `DIP_FE`.
+//!
+//! **Fingertips.** The ManipNet rig's end sites have zero length, so no fingertip is recorded.
+//! Each tip is placed along the last joint's own frame, in the direction of that joint's offset
+//! from its parent (the bone continuing straight at rest), at [`DISTAL_RATIO`] times that offset's
+//! length (the middle phalanx, or the thumb's proximal one). Human distal phalanges are about 0.7
+//! of the middle ones (index: 15.8 against 22.4 mm) and the tip pad adds a little: 0.75.
+
+use std::path::Path;
+
+use crate::FilterError;
+use crate::angles::V3;
+use crate::bvh::{Bvh, Channel, M3};
+use crate::keypoints::{Keypoints, NUM_KEYPOINTS};
+
+/// The length of an estimated distal phalanx (fingertip), as a fraction of its parent bone's.
+pub const DISTAL_RATIO: f64 = 0.75;
+
+/// Which BVH joints give the keypoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeypointRig {
+    /// A name for reports.
+    pub name: String,
+    /// Landmark 0.
+    pub wrist: String,
+    /// Per finger (thumb first), the joints of landmarks base, middle and last (1-3 for the
+    /// thumb, 5-7 for the index, ...); the tip (4, 8, ...) is estimated beyond the last.
+    pub fingers: [[String; 3]; 5],
+    /// Metres per file unit.
+    pub metres_per_unit: f64,
+    /// The file's coordinates are left-handed (Unity's, as ManipNet's): x is negated, so that a
+    /// right hand stays a right hand.
+    pub left_handed: bool,
+}
+
+impl KeypointRig {
+    /// The built-in rigs.
+    pub fn builtin() -> Vec<KeypointRig> {
+        let f = |base: &str, mid: &str, last: &str| [base.into(), mid.into(), last.into()];
+        vec![KeypointRig {
+            name: "manipnet".into(),
+            wrist: "WRIST".into(),
+            fingers: [
+                f("THUMB_CMC_AA", "THUMB_MCP_FE", "THUMB_IP_FE"),
+                f("INDEX_MCP", "INDEX_PIP_FE", "INDEX_DIP_FE"),
+                f("MIDDLE_MCP", "MIDDLE_PIP_FE", "MIDDLE_DIP_FE"),
+                f("RING_MCP", "RING_PIP_FE", "RING_DIP_FE"),
+                f("PINKY_MCP", "PINKY_PIP_FE", "PINKY_DIP_FE"),
+            ],
+            metres_per_unit: 0.1,
+            left_handed: true,
+        }]
+    }
+
+    /// The first built-in rig whose joints are all in `bvh`.
+    pub fn detect(bvh: &Bvh) -> Option<KeypointRig> {
+        Self::builtin().into_iter().find(|r| {
+            std::iter::once(&r.wrist)
+                .chain(r.fingers.iter().flatten())
+                .all(|n| bvh.joint(n).is_some())
+        })
+    }
+}
+
+fn mul(a: &M3, b: &M3) -> M3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn apply(m: &M3, v: V3) -> V3 {
+    std::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum())
+}
+
+fn add(a: V3, b: V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Every joint's world position and rotation at frame `t`, file units: a joint sits at its
+/// parent's position plus the parent's world rotation applied to its offset; the root at its
+/// offset plus its position channels.
+pub fn world_poses(bvh: &Bvh, t: usize) -> Vec<(V3, M3)> {
+    let row = bvh.row(t);
+    let mut out: Vec<(V3, M3)> = Vec::with_capacity(bvh.joints.len());
+    for (j, joint) in bvh.joints.iter().enumerate() {
+        let local = bvh.local_rotation(j, t);
+        let pose = match joint.parent {
+            None => {
+                let mut p = joint.offset;
+                for (k, c) in joint.channels.iter().enumerate() {
+                    let v = row[joint.first_channel + k];
+                    match c {
+                        Channel::Xposition => p[0] += v,
+                        Channel::Yposition => p[1] += v,
+                        Channel::Zposition => p[2] += v,
+                        _ => {}
+                    }
+                }
+                (p, local)
+            }
+            Some(parent) => {
+                let (pp, pr) = out[parent];
+                (add(pp, apply(&pr, joint.offset)), mul(&pr, &local))
+            }
+        };
+        out.push(pose);
+    }
+    out
+}
+
+/// The 21 keypoints of every frame, metres, with the fingertips estimated as the module doc
+/// says. Errors name the file when a joint is missing or a last joint has a zero offset.
+pub fn bvh_to_keypoints(
+    bvh: &Bvh,
+    rig: &KeypointRig,
+    path: &Path,
+) -> Result<Keypoints, FilterError> {
+    let index = |name: &str| {
+        bvh.joint(name).ok_or_else(|| {
+            FilterError::parse(
+                path,
+                "HIERARCHY",
+                format!("the {} rig needs a joint {name:?}", rig.name),
+            )
+        })
+    };
+    let wrist = index(&rig.wrist)?;
+    let mut fingers = [[0usize; 3]; 5];
+    for (f, names) in rig.fingers.iter().enumerate() {
+        for (k, n) in names.iter().enumerate() {
+            fingers[f][k] = index(n)?;
+        }
+    }
+    // the tips' direction and length in the last joint's frame
+    let tips: Vec<V3> = fingers
+        .iter()
+        .map(|f| {
+            let o = bvh.joints[f[2]].offset;
+            let len = (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt();
+            if len > 0.0 {
+                Ok(o.map(|v| v * DISTAL_RATIO))
+            } else {
+                Err(FilterError::parse(
+                    path,
+                    "HIERARCHY",
+                    format!(
+                        "joint {:?} has a zero offset: no bone direction to place its fingertip along",
+                        bvh.joints[f[2]].name
+                    ),
+                ))
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    let s = rig.metres_per_unit;
+    let frames = (0..bvh.frames())
+        .map(|t| {
+            let w = world_poses(bvh, t);
+            let mut kp = [[0.0; 3]; NUM_KEYPOINTS];
+            kp[0] = w[wrist].0;
+            for (f, joints) in fingers.iter().enumerate() {
+                for (k, &j) in joints.iter().enumerate() {
+                    kp[1 + 4 * f + k] = w[j].0;
+                }
+                let (p, r) = w[joints[2]];
+                kp[4 + 4 * f] = add(p, apply(&r, tips[f]));
+            }
+            let sx = if rig.left_handed { -s } else { s };
+            Some(kp.map(|v| [v[0] * sx, v[1] * s, v[2] * s]))
+        })
+        .collect();
+    Ok(Keypoints {
+        fps: 1.0 / bvh.frame_time,
+        frames,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A one-finger chain along -X with a 90° bend at the middle joint.
+    const CHAIN: &str = "HIERARCHY
+ROOT WRIST
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation
+  JOINT A
+  {
+    OFFSET -1 0 0
+    CHANNELS 3 Yrotation Xrotation Zrotation
+    JOINT B
+    {
+      OFFSET -1 0 0
+      CHANNELS 3 Yrotation Xrotation Zrotation
+      End Site
+      {
+        OFFSET 0 0 0
+      }
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.01
+1 2 3 0 0 0 0 0 90 0 0 0
+";
+
+    #[test]
+    fn forward_kinematics_places_children_by_their_parents_rotation() {
+        let bvh = Bvh::parse(CHAIN, Path::new("chain.bvh")).unwrap();
+        let w = world_poses(&bvh, 0);
+        let close = |a: V3, b: V3| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
+        assert!(close(w[0].0, [1.0, 2.0, 3.0]), "{:?}", w[0].0);
+        assert!(close(w[1].0, [0.0, 2.0, 3.0]), "{:?}", w[1].0);
+        // A turns 90° about Z: its child's offset -X becomes -Y
+        assert!(close(w[2].0, [0.0, 1.0, 3.0]), "{:?}", w[2].0);
+    }
+}
