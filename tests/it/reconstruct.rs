@@ -512,3 +512,84 @@ fn manipnet_mocap_reads_through_forward_kinematics() {
     assert!(e.contains("--start/--end") && e.contains("no frame"), "{e}");
     assert!(!d.join("x.json").exists());
 }
+
+/// `--grasp auto` picks the approach and closure before each take's first lift from the object's
+/// track, and records where the object was relative to the wrist.
+#[test]
+fn grasp_auto_finds_the_grasp_before_the_first_lift() {
+    for (take, object, want_s) in [
+        // the box is set down at about 12.2 s and lifted at 13.2 s; the mug rests from the start
+        // and is lifted at 8.45 s (the window is the 2 s before)
+        ("cube_med2", "cube_med", [12.2, 13.2]),
+        ("mug1", "mug1", [6.45, 8.45]),
+    ] {
+        let Some(hand) = shared(&format!("manipnet/{take}/rightHand.bvh")) else {
+            return;
+        };
+        let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        ok(
+            d,
+            &[
+                "reconstruct",
+                hand.to_str().unwrap(),
+                "--object-track",
+                track.to_str().unwrap(),
+                "--grasp",
+                "auto",
+                "-o",
+                "g.json",
+            ],
+        );
+        let r = json(&d.join("g.json"));
+        let info = &r["provenance"]["input"]["details"]["object_track"];
+        let got: Vec<f64> = info["grasp_window_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        for (g, w) in got.iter().zip(want_s) {
+            assert!(
+                (g - w).abs() < 0.1,
+                "{take}: window {got:?} s, expected {want_s:?}"
+            );
+        }
+        let frames = assert_reference(&d.join("g.json"), "final");
+        let expect = ((got[1] - got[0]) * 30.0).round() as usize;
+        assert!(
+            frames.len().abs_diff(expect) <= 1,
+            "{take}: {} frames",
+            frames.len()
+        );
+        // the object is in front of the palm, within reach: 5-30 cm from the wrist
+        let rel: Vec<f64> = info["object_in_wrist_frame_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let dist = rel.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((0.05..0.3).contains(&dist), "{take}: {rel:?}");
+        // a track that is not frame-aligned is refused
+        if take == "mug1" {
+            let other = shared("manipnet/cube_med2/cube_med.bvh").unwrap();
+            let e = crate::fails(
+                d,
+                &[
+                    "reconstruct",
+                    hand.to_str().unwrap(),
+                    "--object-track",
+                    other.to_str().unwrap(),
+                    "--grasp",
+                    "auto",
+                    "-o",
+                    "bad.json",
+                ],
+            );
+            assert!(e.contains("frame-aligned"), "{e}");
+            assert!(!d.join("bad.json").exists());
+        }
+    }
+}

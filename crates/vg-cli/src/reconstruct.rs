@@ -126,6 +126,15 @@ pub struct ReconstructArgs {
     /// per-frame thresholds are set for it); a slower one is kept. 0 keeps the input's rate.
     #[arg(long, default_value_t = 30.0)]
     pub fps_out: f64,
+    /// The object's 6-DoF track, frame-aligned with a BVH hand (a ManipNet take's `cube_med.bvh`);
+    /// the reference's provenance then records where the object was relative to the wrist at the
+    /// end of the window.
+    #[arg(long)]
+    pub object_track: Option<PathBuf>,
+    /// `auto`: the window is the grasp before the object's first lift, found from
+    /// --object-track (docs/reconstruction.md gives the rule).
+    #[arg(long, value_parser = ["auto"], requires = "object_track", conflicts_with_all = ["start", "end"])]
+    pub grasp: Option<String>,
     /// Number of CMA-ES windows (overrides the config).
     #[arg(long, conflicts_with = "window_frames")]
     pub windows: Option<usize>,
@@ -249,6 +258,8 @@ struct RawInput {
     format: InputFormat,
     notes: Vec<String>,
     extra: serde_json::Value,
+    /// The input frames `--grasp auto` chose.
+    window: Option<(usize, usize)>,
 }
 
 /// An input time: `2.5s` (seconds) or `300` (a frame), as a frame index at `fps`.
@@ -266,9 +277,78 @@ fn frame_of(s: &str, fps: f64, what: &str) -> Result<usize> {
     }
 }
 
-/// `--start`/`--end`, then `--fps-out`.
-fn select_and_resample(m: Motion, args: &ReconstructArgs) -> Result<Motion> {
+/// Reads an object track beside a BVH hand: checks the frames agree, finds the grasp window
+/// (with `grasp`) and the object's position relative to the wrist at its end.
+fn object_track(
+    hand: &Bvh,
+    rig: &vg_filter::bvh_fk::KeypointRig,
+    path: &Path,
+    grasp: bool,
+) -> Result<(Option<(usize, usize)>, serde_json::Value)> {
+    use vg_filter::bvh_fk::{grasp as rule, track_heights, world_poses};
+    let track = Bvh::read(path)?;
+    if track.frames() != hand.frames() {
+        bail!(
+            "{}: {} frames, the hand has {}: the track must be frame-aligned with it",
+            path.display(),
+            track.frames(),
+            hand.frames()
+        );
+    }
+    let fps = 1.0 / hand.frame_time;
+    let heights = track_heights(&track, rig.metres_per_unit);
+    let window = if grasp {
+        let w = rule::window(&heights, fps).with_context(|| {
+            format!(
+                "{}: --grasp auto found no lift after a rest (the object never rests within {} cm of its lowest height for {} s and then rises {} cm)",
+                path.display(),
+                100.0 * rule::REST_BAND,
+                rule::MIN_REST,
+                100.0 * rule::LIFT_HEIGHT
+            )
+        })?;
+        Some(w)
+    } else {
+        None
+    };
+    let at = window.map_or(hand.frames() - 1, |(_, end)| end);
+    let wrist = hand
+        .joint(&rig.wrist)
+        .with_context(|| format!("the hand has no joint {:?}", rig.wrist))?;
+    let (hp, hr) = world_poses(hand, at)[wrist];
+    let (op, _) = world_poses(&track, at)[0];
+    let d = [op[0] - hp[0], op[1] - hp[1], op[2] - hp[2]];
+    // R^T d, in metres, x negated for a left-handed file as the keypoints are
+    let mut rel: [f64; 3] =
+        std::array::from_fn(|i| (0..3).map(|k| hr[k][i] * d[k]).sum::<f64>() * rig.metres_per_unit);
+    if rig.left_handed {
+        rel[0] = -rel[0];
+    }
+    Ok((
+        window,
+        serde_json::json!({
+            "path": path.display().to_string(),
+            "grasp_window_frames": window.map(|(a, b)| [a, b]),
+            "grasp_window_s": window.map(|(a, b)| [a as f64 / fps, b as f64 / fps]),
+            "frame": at,
+            "object_in_wrist_frame_m": rel,
+        }),
+    ))
+}
+
+/// `--start`/`--end` (or the window `--grasp auto` chose), then `--fps-out`.
+fn select_and_resample(
+    m: Motion,
+    window: Option<(usize, usize)>,
+    args: &ReconstructArgs,
+) -> Result<Motion> {
     let n = m.len();
+    if let Some((a, b)) = window {
+        let m = m
+            .window(a, b + 1)
+            .map_err(|e| anyhow::anyhow!("{}: --grasp auto: {e}", args.input.display()))?;
+        return resample(m, args);
+    }
     let start = args
         .start
         .as_deref()
@@ -287,6 +367,10 @@ fn select_and_resample(m: Motion, args: &ReconstructArgs) -> Result<Motion> {
     } else {
         m
     };
+    resample(m, args)
+}
+
+fn resample(m: Motion, args: &ReconstructArgs) -> Result<Motion> {
     anyhow::ensure!(
         args.fps_out.is_finite() && args.fps_out >= 0.0,
         "--fps-out must be >= 0, got {}",
@@ -315,6 +399,13 @@ fn read_input(
     let hand: Handedness = args.hand.into();
     let mut notes = Vec::new();
     let mut extra = serde_json::Value::Null;
+    let mut window = None;
+    if args.object_track.is_some() && format != InputFormat::Bvh {
+        bail!(
+            "--object-track: {} is not a BVH take; the track must be frame-aligned with a BVH hand",
+            path.display()
+        );
+    }
     let keypoints_motion = |kp_path: &Path, notes: &mut Vec<String>| -> Result<Motion> {
         let kp = Keypoints::read(kp_path, args.fps)?;
         let c = keypoints_to_motion(&kp, hand, kp_path)?;
@@ -361,9 +452,20 @@ fn read_input(
                     // positions through forward kinematics, then the keypoint path
                     extra = serde_json::json!({"bvh_keypoint_rig": rig.name});
                     let kp = vg_filter::bvh_fk::bvh_to_keypoints(&bvh, &rig, path)?;
+                    if let Some(track) = &args.object_track {
+                        let (w, info) = object_track(&bvh, &rig, track, args.grasp.is_some())?;
+                        window = w;
+                        extra["object_track"] = info;
+                    }
                     keypoints_to_motion(&kp, hand, path)?.motion
                 }
                 (map, _) => {
+                    if args.object_track.is_some() {
+                        bail!(
+                            "--object-track: {} is read through a bone mapping; tracks are read beside the rigs read through forward kinematics (manipnet)",
+                            path.display()
+                        );
+                    }
                     let mapping = match map {
                         Some(m) => BvhMapping::read(m)?,
                         None => BvhMapping::detect(&bvh, path)?,
@@ -380,6 +482,7 @@ fn read_input(
         format,
         notes,
         extra,
+        window,
     })
 }
 
@@ -417,7 +520,7 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     for n in &input.notes {
         log::warn!("{n}");
     }
-    let raw = select_and_resample(input.motion, args)?;
+    let raw = select_and_resample(input.motion, input.window, args)?;
     let mut reports = vec![stage_report(
         Stage::Raw,
         &raw,

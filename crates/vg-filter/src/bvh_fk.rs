@@ -231,3 +231,78 @@ Frame Time: 0.01
         assert!(close(w[2].0, [0.0, 1.0, 3.0]), "{:?}", w[2].0);
     }
 }
+
+/// How `--grasp auto` finds a grasp in a take from its object's track: the object's height is
+/// its root's Y position (the takes are Y up). Its support level is the lowest height of the
+/// take; it *rests* while within [`REST_BAND`] of it and *lifts* when it rises more than
+/// [`LIFT_HEIGHT`] above it. The grasp is the approach and closure before the first lift that
+/// follows at least [`MIN_REST`] of rest: from [`APPROACH`] before the lift (or the start of that
+/// rest, when later) to the lift.
+pub mod grasp {
+    /// Metres within the support level that count as resting.
+    pub const REST_BAND: f64 = 0.01;
+    /// Metres above the support level that count as lifted.
+    pub const LIFT_HEIGHT: f64 = 0.02;
+    /// Seconds of rest a lift must follow.
+    pub const MIN_REST: f64 = 0.25;
+    /// Seconds of approach and closure before the lift.
+    pub const APPROACH: f64 = 2.0;
+
+    /// The grasp window `(start, end)` in frames of a track whose heights (metres) are sampled
+    /// at `fps`; `None` when the object never rests and then lifts.
+    pub fn window(heights: &[f64], fps: f64) -> Option<(usize, usize)> {
+        let floor = heights.iter().copied().fold(f64::INFINITY, f64::min);
+        if !floor.is_finite() {
+            return None;
+        }
+        let min_rest = (MIN_REST * fps).ceil() as usize;
+        let mut rest_start: Option<usize> = None;
+        for (t, &h) in heights.iter().enumerate() {
+            if h <= floor + REST_BAND {
+                rest_start.get_or_insert(t);
+            } else if h > floor + LIFT_HEIGHT {
+                if let Some(r) = rest_start
+                    && t - r >= min_rest
+                {
+                    let back = (APPROACH * fps).round() as usize;
+                    return Some((r.max(t.saturating_sub(back)), t));
+                }
+                rest_start = None;
+            }
+        }
+        None
+    }
+}
+
+/// The height (the root's Y position, metres) of an object track at every frame.
+pub fn track_heights(track: &Bvh, metres_per_unit: f64) -> Vec<f64> {
+    (0..track.frames())
+        .map(|t| world_poses(track, t)[0].0[1] * metres_per_unit)
+        .collect()
+}
+
+#[cfg(test)]
+mod grasp_tests {
+    use super::grasp::window;
+
+    #[test]
+    fn the_window_ends_at_the_first_lift_after_a_rest() {
+        let fps = 10.0;
+        // held in the air (from the start), set down at 1.0 s, rests until 4.0 s, then lifted:
+        // more than 2 cm above the support (0.101 m) at frame 42; the window is the 2 s before
+        let mut h = vec![0.30; 10];
+        h.extend(vec![0.101; 30]);
+        h.extend((1..=10).map(|k| 0.10 + 0.01 * f64::from(k)));
+        assert_eq!(window(&h, fps), Some((22, 42)));
+        // a lift after a shorter rest starts the window where the rest began
+        let mut h = vec![0.30; 10];
+        h.extend(vec![0.101; 5]);
+        h.push(0.2);
+        assert_eq!(window(&h, fps), Some((10, 15)));
+        // a lift after a rest shorter than 0.25 s does not count, and no lift gives none
+        let short: Vec<f64> = [0.3, 0.1, 0.3, 0.3].to_vec();
+        assert_eq!(window(&short, fps), None);
+        assert_eq!(window(&[0.1; 20], fps), None);
+        assert_eq!(window(&[], fps), None);
+    }
+}
