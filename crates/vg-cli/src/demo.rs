@@ -111,10 +111,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
             r.object,
             100.0 * r.sim,
             100.0 * r.sim_std,
-            r.eta.map_or_else(
-                || "–".to_string(),
-                |e| format!("{:.2} ± {:.2}", 100.0 * e, 100.0 * r.eta_std.unwrap_or(0.0))
-            ),
+            r.eta_pm("", "–"),
             100.0 * r.grasp_rate,
             100.0 * r.hold_success,
             r.max_penetration_mm

@@ -110,6 +110,17 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
+/// `p` relative to the current folder when it lies inside it (what reports and files record,
+/// so that they stay machine-neutral), else `p` as it is.
+pub fn relative_to_cwd(p: &Path) -> String {
+    let cwd = std::env::current_dir().ok();
+    let p = cwd
+        .as_deref()
+        .and_then(|c| p.strip_prefix(c).ok())
+        .unwrap_or(p);
+    p.display().to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,15 +147,4 @@ mod tests {
                 .contains("does not exist")
         );
     }
-}
-
-/// `p` relative to the current folder when it lies inside it (what reports and files record,
-/// so that they stay machine-neutral), else `p` as it is.
-pub fn relative_to_cwd(p: &Path) -> String {
-    let cwd = std::env::current_dir().ok();
-    let p = cwd
-        .as_deref()
-        .and_then(|c| p.strip_prefix(c).ok())
-        .unwrap_or(p);
-    p.display().to_string()
 }

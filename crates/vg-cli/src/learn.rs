@@ -911,6 +911,20 @@ pub struct Difference {
 }
 
 impl EvalSummary {
+    /// η as `mean ± std` in percent followed by `unit`, or `none` when no episode grasped.
+    pub fn eta_pm(&self, unit: &str, none: &str) -> String {
+        self.eta.map_or_else(
+            || none.to_string(),
+            |e| {
+                format!(
+                    "{:.2} ± {:.2}{unit}",
+                    100.0 * e,
+                    100.0 * self.eta_std.unwrap_or(0.0)
+                )
+            },
+        )
+    }
+
     /// `self - base`.
     pub fn minus(&self, base: &EvalSummary) -> Difference {
         Difference {
@@ -1042,13 +1056,10 @@ pub fn evaluate(
 /// One line of an evaluation's means.
 fn summary_line(s: &EvalSummary) -> String {
     format!(
-        "Sim {:.2} ± {:.2} %, eta {} %, grasp rate {:.0} %, hold {:.0} %{}, displacement {:.1} mm, penetration {:.2} mm",
+        "Sim {:.2} ± {:.2} %, eta {}, grasp rate {:.0} %, hold {:.0} %{}, displacement {:.1} mm, penetration {:.2} mm",
         100.0 * s.sim,
         100.0 * s.sim_std,
-        s.eta.map_or_else(
-            || "– (no episode grasped)".to_string(),
-            |e| format!("{:.2} ± {:.2}", 100.0 * e, 100.0 * s.eta_std.unwrap_or(0.0))
-        ),
+        s.eta_pm("%", "– (no episode grasped)"),
         100.0 * s.grasp_rate,
         100.0 * s.hold_success,
         hold_note(s),

@@ -62,6 +62,12 @@ pub struct LearnArgs {
     /// Keep the recording up to here: seconds or a frame.
     #[arg(long)]
     pub end: Option<String>,
+    /// The object's track beside a BVH take (ManipNet's `mug1.bvh`), frame-aligned with it.
+    #[arg(long)]
+    pub object_track: Option<PathBuf>,
+    /// `auto`: learn from the grasp before the object's first lift (needs --object-track).
+    #[arg(long, value_parser = ["auto"], requires = "object_track", conflicts_with_all = ["start", "end"])]
+    pub grasp: Option<String>,
 }
 
 #[derive(Parser)]
@@ -145,6 +151,12 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     }
     if let Some(v) = &args.end {
         argv.extend(["--end".into(), v.clone()]);
+    }
+    if let Some(t) = &args.object_track {
+        argv.extend(["--object-track".into(), s(t.clone())]);
+    }
+    if let Some(g) = &args.grasp {
+        argv.extend(["--grasp".into(), g.clone()]);
     }
     let rec = ReconstructCli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
     crate::reconstruct::run(&rec.args, progress)?;

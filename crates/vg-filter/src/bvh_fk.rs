@@ -234,10 +234,11 @@ Frame Time: 0.01
 
 /// How `--grasp auto` finds a grasp in a take from its object's track: the object's height is
 /// its root's Y position (the takes are Y up). Its support level is the lowest height of the
-/// take; it *rests* while within [`REST_BAND`] of it and *lifts* when it rises more than
-/// [`LIFT_HEIGHT`] above it. The grasp is the approach and closure before the first lift that
-/// follows at least [`MIN_REST`] of rest: from [`APPROACH`] before the lift (or the start of that
-/// rest, when later) to the lift.
+/// take; it *rests* while within [`REST_BAND`](grasp::REST_BAND) of it and *lifts* when it
+/// rises more than [`LIFT_HEIGHT`](grasp::LIFT_HEIGHT) above it. The grasp is the approach and
+/// closure before the first lift that follows at least [`MIN_REST`](grasp::MIN_REST) of rest:
+/// from [`APPROACH`](grasp::APPROACH) before the lift (or the start of that rest, when later) to
+/// the lift.
 pub mod grasp {
     /// Metres within the support level that count as resting.
     pub const REST_BAND: f64 = 0.01;

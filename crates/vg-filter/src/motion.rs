@@ -134,7 +134,8 @@ impl Motion {
         Motion::new(self.fps, self.frames[start..end].to_vec())
     }
 
-    /// The motion at `hz` frames per second when it is faster than that (unchanged otherwise):
+    /// The motion at `hz` frames per second when it is faster than that by more than 0.1%
+    /// (unchanged otherwise):
     /// output frame `k` (time `k / hz`) is the mean of the input frames whose times lie within
     /// half an output period of it, a box filter against aliasing. The output spans the input's
     /// duration: `floor((len - 1) / fps · hz) + 1` frames.
@@ -144,7 +145,8 @@ impl Motion {
                 "the output rate must be positive, got {hz}"
             )));
         }
-        if self.fps <= hz * (1.0 + 1e-9) {
+        // within 0.1% counts as the same rate: a BVH's frame time of 0.033333 s is 30 Hz
+        if self.fps <= hz * 1.001 {
             return Ok(self.clone());
         }
         let span = (self.len() - 1) as f64 / self.fps;
@@ -242,6 +244,9 @@ mod tests {
         // a motion at or below the rate is kept
         let slow = Motion::new(25.0, vec![[0.0; NUM_JOINTS]; 10]).unwrap();
         assert_eq!(slow.downsample(30.0).unwrap(), slow);
+        // a BVH's 0.033333 s frame time is 30 Hz, not faster
+        let bvh = Motion::new(1.0 / 0.033333, vec![[0.0; NUM_JOINTS]; 90]).unwrap();
+        assert_eq!(bvh.downsample(30.0).unwrap().len(), 90);
         assert!(m.downsample(0.0).is_err());
     }
 
