@@ -880,6 +880,32 @@ fn a_run_remembers_the_reference_it_learnt_from() {
     let v = eval(&["--reference", &b, "--allow-other-reference"]);
     assert_eq!(v["other_reference"], true, "{v}");
     assert_eq!(v["reference_sha256"], sha256_of(&bundled).as_str());
+    // the policy file alone, inside its run folder, finds its own copy too
+    let out = crate::vgrasp(
+        d,
+        &[
+            "eval",
+            "--policy",
+            "run/policy.json",
+            "--episodes",
+            "1",
+            "--json",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["reference_sha256"], own.as_str(), "{v}");
+    // a resume that would continue on another reference (the copy gone, so the bundled one) is
+    // refused by the checkpoint's own record, and writes no copy
+    std::fs::rename(d.join("run/reference.json"), d.join("kept.json")).unwrap();
+    let e = fails(d, &["train", "--out", "run", "--resume", "--steps", "1440"]);
+    assert!(e.contains("--resume continues on its own"), "{e}");
+    assert!(!d.join("run/reference.json").exists());
+    std::fs::rename(d.join("kept.json"), d.join("run/reference.json")).unwrap();
     // a copy edited after training is caught
     let mut text = std::fs::read_to_string(d.join("run/reference.json")).unwrap();
     text.push('\n');

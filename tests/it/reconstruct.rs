@@ -572,6 +572,12 @@ fn grasp_auto_finds_the_grasp_before_the_first_lift() {
             .collect();
         let dist = rel.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!((0.05..0.3).contains(&dist), "{take}: {rel:?}");
+        // ... out along the fingers (the wrist frame's x once the left-handed file is mirrored;
+        // a transposed rotation or a lost mirror puts it elsewhere)
+        assert!(
+            rel[0] > 0.1 && rel[0] > 2.0 * rel[1].abs(),
+            "{take}: {rel:?}"
+        );
         // a track that is not frame-aligned is refused
         if take == "mug1" {
             let other = shared("manipnet/cube_med2/cube_med.bvh").unwrap();

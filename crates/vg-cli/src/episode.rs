@@ -66,10 +66,20 @@ impl LoadedPolicy {
     /// The reference to play this policy on: `given` (refused when it is not the policy's own
     /// unless `allow_other`), else the policy's own ([`crate::provenance::choose_reference`]).
     pub fn reference(&self, given: Option<&Path>, allow_other: bool) -> Result<ChosenReference> {
-        let copy = self
-            .run
-            .as_ref()
-            .map(|r| r.join(crate::provenance::REFERENCE_FILE));
+        let copy = match &self.run {
+            Some(r) => Some(r.join(crate::provenance::REFERENCE_FILE)),
+            // a policy file inside a run folder: the copy beside it, when it is the policy's own
+            None => self
+                .path
+                .parent()
+                .map(|d| d.join(crate::provenance::REFERENCE_FILE))
+                .filter(|c| {
+                    c.is_file()
+                        && self.meta.as_ref().is_some_and(|m| {
+                            crate::fsutil::sha256_file(c).is_ok_and(|d| d == m.reference_sha256)
+                        })
+                }),
+        };
         crate::provenance::choose_reference(
             &self.path,
             self.meta.as_ref(),

@@ -274,6 +274,10 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let ref_path = chosen.reference.path.clone();
     let reference_sha256 = chosen.reference.sha256.clone();
     let reference = chosen.reference.motion;
+    // every seed's policy must have learnt from the same reference
+    for (_, lp) in &seed_policies {
+        lp.reference(Some(&ref_path), false)?;
+    }
 
     let eval_jittered =
         |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter, episodes| {
@@ -555,10 +559,16 @@ fn table(out: &mut String, rows: &[Row], with_paper: bool) {
             (Some(e), Some(sd)) => format!("{} ± {:.1}", pct(e), 100.0 * sd),
             _ => "–".into(),
         };
+        // a run whose settings override the hold's solver (older runs wrote [8, 4])
+        let held = if s.hold_at_training_solver {
+            String::new()
+        } else {
+            format!(" (at {}x{})", s.hold_solver[0], s.hold_solver[1])
+        };
         if with_paper {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {:.0}% | {:.0}% | {} | {} | {} | {exact} | {exact_met} | {base} | {delta} |",
+                "| {} | {sim} | {eta} | {:.0}% | {:.0}%{held} | {} | {} | {} | {exact} | {exact_met} | {base} | {delta} |",
                 r.case,
                 100.0 * s.grasp_rate,
                 100.0 * s.hold_success,
@@ -569,7 +579,7 @@ fn table(out: &mut String, rows: &[Row], with_paper: bool) {
         } else {
             let _ = writeln!(
                 out,
-                "| {} | {sim} | {eta} | {:.0}% | {:.0}% | {exact} | {:.2} | {base} | {delta} |",
+                "| {} | {sim} | {eta} | {:.0}% | {:.0}%{held} | {exact} | {:.2} | {base} | {delta} |",
                 r.case,
                 100.0 * s.grasp_rate,
                 100.0 * s.hold_success,
@@ -597,7 +607,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
     );
     let _ = write!(
         o,
-        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad). η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips are in physical contact with the object (a contact pair with a positive normal impulse), divided by λ × the 8 cm base size. An episode where that never happens is a failed grasp: it has no η, the *grasp rate* counts the episodes that have one, and η averages those only (\"–\" when none grasped). *Hold* is the share of episodes whose object, once its support is removed, stays within 5 mm of where it was relative to the palm and moves slower than 1 cm/s after 2 s under gravity, at the solver settings the policy was trained with. Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. The *baseline* plays the reference through the physics with its feedforward alone (zero residual actions, no learning) on the same episodes; *policy − baseline* is what learning adds, in percentage points (Sim, η, grasp rate, hold; a negative η difference is an improvement).\n\n",
+        "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad). η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips are in physical contact with the object (a contact pair with a positive normal impulse), divided by λ × the 8 cm base size. An episode where that never happens is a failed grasp: it has no η, the *grasp rate* counts the episodes that have one, and η averages those only (\"–\" when none grasped). *Hold* is the share of episodes whose object, once its support is removed, stays within 5 mm of where it was relative to the palm and moves slower than 1 cm/s after 2 s under gravity, at the solver settings the policy was trained with (a hold marked *at 8x4* was measured at the run's own `hold-solver` instead, as older runs set). Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. The *baseline* plays the reference through the physics with its feedforward alone (zero residual actions, no learning) on the same episodes; *policy − baseline* is what learning adds, in percentage points (Sim, η, grasp rate, hold; a negative η difference is an improvement).\n\n",
         1e3 * r.jitter,
         if r.observes_object {
             "the policy observes the offset: `observe-object`"
@@ -661,6 +671,7 @@ pub(crate) fn draw_sweep(rows: &[Row], out: &Path) -> Result<()> {
     let panels = [
         panel("Sim", &|s| s.sim),
         panel("eta (grasped episodes)", &|s| s.eta.unwrap_or(f64::NAN)),
+        panel("grasp rate", &|s| s.grasp_rate),
         panel("hold success", &|s| s.hold_success),
     ];
     let staged = crate::fsutil::Staged::new(out)?;
@@ -701,6 +712,7 @@ pub(crate) fn draw_morphology(rows: &[Row], out: &Path) -> Result<()> {
     let panels = [
         panel("Sim", &|s| s.sim),
         panel("eta (grasped episodes)", &|s| s.eta.unwrap_or(f64::NAN)),
+        panel("grasp rate", &|s| s.grasp_rate),
     ];
     let staged = crate::fsutil::Staged::new(out)?;
     plot_panels(staged.path(), "retargeting: sphere, λ = 0.75", &panels)?;

@@ -489,9 +489,8 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         &args.out.join("config.toml"),
         toml::to_string(&cfg)?.as_bytes(),
     )?;
-    if !(args.resume && run_copy.is_file()) {
-        write_atomic(&run_copy, &reference.bytes)?;
-    }
+    // written once the checkpoint (on --resume) is known to be this reference's
+    let copy_bytes = (!(args.resume && run_copy.is_file())).then(|| reference.bytes.clone());
     write_atomic(
         &args.out.join(crate::provenance::HAND_FILE),
         toml::to_string(&spec)?.as_bytes(),
@@ -536,6 +535,28 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     } else {
         Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?
     };
+    if args.resume {
+        // the checkpoint records the reference it was trained on: continue on that one only
+        let recorded = crate::provenance::PolicyMeta::of(ppo.policy(), &ckpt_path)?;
+        match recorded {
+            Some(m) if m.reference_sha256 != meta.reference_sha256 => bail!(
+                "{}: trained on the reference with sha256 {}, not {} (sha256 {}): --resume continues on its own; give it with --reference",
+                ckpt_path.display(),
+                crate::provenance::short(&m.reference_sha256),
+                meta.reference_source,
+                crate::provenance::short(&meta.reference_sha256)
+            ),
+            Some(_) => {}
+            None => log::warn!(
+                "{}: records no reference (written before checkpoints did); continuing on {}",
+                ckpt_path.display(),
+                meta.reference_source
+            ),
+        }
+    }
+    if let Some(bytes) = &copy_bytes {
+        write_atomic(&run_copy, bytes)?;
+    }
     ppo.set_metadata(Some(meta.to_value()?));
     let total = cfg.ppo.total_timesteps;
     let bar = if progress {

@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser};
-use vg_env::ObjectKind;
 
 use crate::episode::{Driver, load_policy};
 use crate::learn::{BASELINE_LABEL, EvalCase, EvalSummary, TrainArgs, baseline_env, evaluate};
@@ -22,9 +21,10 @@ pub struct LearnArgs {
     /// reconstruction, evaluation, GIF and MCAP.
     #[arg(long, default_value = "runs/learn")]
     pub out: PathBuf,
-    /// Objects to train on and evaluate: sphere, cube, cylinder (comma-separated).
-    #[arg(long, value_delimiter = ',', default_value = "sphere")]
-    pub object: Vec<String>,
+    /// Objects to train on and evaluate: sphere, cube, cylinder (comma-separated; default: the
+    /// settings file's).
+    #[arg(long, value_delimiter = ',')]
+    pub object: Option<Vec<String>>,
     /// Size-factor range of training, `min,max` (default: the settings file's); the evaluation
     /// uses its middle.
     #[arg(long, value_delimiter = ',', num_args = 2)]
@@ -99,11 +99,6 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         "{}: no such input file",
         args.input.display()
     );
-    let kinds: Vec<ObjectKind> = args
-        .object
-        .iter()
-        .map(|k| k.parse::<ObjectKind>())
-        .collect::<Result<_, _>>()?;
     let out = &args.out;
     let rec_dir = out.join("reconstruction");
     std::fs::create_dir_all(&rec_dir)
@@ -166,7 +161,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     crate::learn::train(
         &TrainArgs {
             reference: Some(p("reference.json")),
-            object: Some(args.object.clone()),
+            object: args.object.clone(),
             lambda_range: args.lambda_range.clone(),
             hand: args.hand.clone(),
             mode: None,
@@ -187,11 +182,16 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     let chosen = lp.reference(None, false)?;
     let [lo, hi] = lp.config.env.object.lambda_range;
     let lambda = 0.5 * (lo + hi);
+    let kinds = lp.config.env.object.kinds.clone();
     step(
         3,
         &format!(
             "evaluating on {} at λ {lambda} ({} episodes each, 5 mm placement noise), against the reference played without learning",
-            args.object.join(", "),
+            kinds
+                .iter()
+                .map(|k| k.name())
+                .collect::<Vec<_>>()
+                .join(", "),
             args.episodes
         ),
     );
@@ -219,15 +219,23 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         summary.reference = Some(s(chosen.reference.path.clone()));
         summary.reference_sha256 = Some(chosen.reference.sha256.clone());
         rows.push(summary);
-        recorded.extend(runs.drain(..1));
+        recorded.extend(runs.drain(..).take(1));
     }
     crate::fsutil::write_atomic(
         &out.join("eval.json"),
         serde_json::to_string_pretty(&rows)?.as_bytes(),
     )?;
 
-    // 4. render the first object's first episode
-    step(4, "rendering the first evaluation episode");
+    // 4. record every object's first episode for Foxglove
+    step(4, "recording the episodes for Foxglove");
+    let episodes: Vec<_> = recorded
+        .iter()
+        .map(crate::record::RecordedEpisode::from)
+        .collect();
+    crate::record::write_mcap(&out.join("episodes.mcap"), &episodes)?;
+
+    // 5. render the first object's first episode
+    step(5, "rendering the first evaluation episode");
     crate::render::quiet_headless_vulkan();
     let mut renderer = Renderer::new()?;
     let gif_opts = RenderOptions {
@@ -244,14 +252,6 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         &gif_opts,
         &out.join("grasp.gif"),
     )?;
-
-    // 5. record every object's first episode for Foxglove
-    step(5, "recording the episodes for Foxglove");
-    let episodes: Vec<_> = recorded
-        .iter()
-        .map(crate::record::RecordedEpisode::from)
-        .collect();
-    crate::record::write_mcap(&out.join("episodes.mcap"), &episodes)?;
 
     println!(
         "\nlearnt from {} ({} frames at {} fps, sha256 {}) in {:.0} s",
@@ -289,7 +289,10 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         );
     }
     println!(
-        "(η only over the episodes whose five tips were all in contact at once; hold: 2 s, within 5 mm of the palm)"
+        "(η only over the episodes whose five tips were all in contact at once; hold: {} s, within {} mm of the palm and under {} cm/s)",
+        vg_env::HOLD_SECONDS,
+        1000.0 * vg_env::HOLD_MAX_DISPLACEMENT,
+        100.0 * vg_env::HOLD_MAX_SPEED
     );
     println!("\nin {}:", out.display());
     for (f, what) in [

@@ -284,6 +284,7 @@ fn object_track(
     rig: &vg_filter::bvh_fk::KeypointRig,
     path: &Path,
     grasp: bool,
+    args_end: Option<&str>,
 ) -> Result<(Option<(usize, usize)>, serde_json::Value)> {
     use vg_filter::bvh_fk::{grasp as rule, track_heights, world_poses};
     let track = Bvh::read(path)?;
@@ -311,7 +312,12 @@ fn object_track(
     } else {
         None
     };
-    let at = window.map_or(hand.frames() - 1, |(_, end)| end);
+    // the end of the window: --grasp auto's, else --end's, else the take's last frame
+    let end_arg = args_end
+        .map(|e| frame_of(e, fps, "--end"))
+        .transpose()?
+        .map(|e| e.saturating_sub(1).min(hand.frames() - 1));
+    let at = window.map_or(end_arg.unwrap_or(hand.frames() - 1), |(_, end)| end);
     let wrist = hand
         .joint(&rig.wrist)
         .with_context(|| format!("the hand has no joint {:?}", rig.wrist))?;
@@ -453,7 +459,13 @@ fn read_input(
                     extra = serde_json::json!({"bvh_keypoint_rig": rig.name});
                     let kp = vg_filter::bvh_fk::bvh_to_keypoints(&bvh, &rig, path)?;
                     if let Some(track) = &args.object_track {
-                        let (w, info) = object_track(&bvh, &rig, track, args.grasp.is_some())?;
+                        let (w, info) = object_track(
+                            &bvh,
+                            &rig,
+                            track,
+                            args.grasp.is_some(),
+                            args.end.as_deref(),
+                        )?;
                         window = w;
                         extra["object_track"] = info;
                     }

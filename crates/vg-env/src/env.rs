@@ -268,7 +268,9 @@ pub struct StepInfo {
     pub reward: RewardTerms,
     /// Which fingertips are in physical contact with the object: the narrow phase reports a
     /// contact pair between the tip and the object with a positive normal impulse during this
-    /// control step. Reset has stepped nothing, so its tips are never in contact.
+    /// control step (with several physics steps per control step, in any of them: "all five at
+    /// once" then means within one control step). Reset has stepped nothing, so its tips are
+    /// never in contact.
     pub tip_contact: [bool; 5],
     /// Which fingertips are within `contact-tolerance` of the object's surface (the reward's
     /// contact; a tip can be near without pressing).
