@@ -69,7 +69,7 @@ fn train_then_eval_a_tiny_run() {
             && (err.contains("first met at step") || err.contains("not met; the last check")),
         "{err}"
     );
-    let out = crate::vgrasp(
+    let v = crate::ok_json(
         d,
         &[
             "eval",
@@ -82,12 +82,6 @@ fn train_then_eval_a_tiny_run() {
             "--json",
         ],
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["object"], "sphere");
     assert_eq!(v["lambda"], 0.3);
     assert_eq!(v["episodes"], 2);
@@ -857,13 +851,7 @@ fn a_run_remembers_the_reference_it_learnt_from() {
     let eval = |extra: &[&str]| -> serde_json::Value {
         let mut args = vec!["eval", "--run", "run", "--episodes", "1", "--json"];
         args.extend_from_slice(extra);
-        let out = crate::vgrasp(d, &args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice(&out.stdout).unwrap()
+        crate::ok_json(d, &args)
     };
     // without --reference: the run's own
     let v = eval(&[]);
@@ -881,7 +869,7 @@ fn a_run_remembers_the_reference_it_learnt_from() {
     assert_eq!(v["other_reference"], true, "{v}");
     assert_eq!(v["reference_sha256"], sha256_of(&bundled).as_str());
     // the policy file alone, inside its run folder, finds its own copy too
-    let out = crate::vgrasp(
+    let v = crate::ok_json(
         d,
         &[
             "eval",
@@ -892,12 +880,6 @@ fn a_run_remembers_the_reference_it_learnt_from() {
             "--json",
         ],
     );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["reference_sha256"], own.as_str(), "{v}");
     // a resume that would continue on another reference (the copy gone, so the bundled one) is
     // refused by the checkpoint's own record, and writes no copy

@@ -36,6 +36,18 @@ pub fn ok(cwd: &Path, args: &[&str]) -> String {
     err
 }
 
+/// Runs `vgrasp`, asserts success and parses its stdout as JSON (`--json` commands).
+pub fn ok_json(cwd: &Path, args: &[&str]) -> serde_json::Value {
+    let out = vgrasp(cwd, args);
+    assert!(
+        out.status.success(),
+        "vgrasp {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
 /// Runs `vgrasp`, asserts a clean failure (exit 1, no panic) and returns stderr.
 pub fn fails(cwd: &Path, args: &[&str]) -> String {
     let out = vgrasp(cwd, args);
