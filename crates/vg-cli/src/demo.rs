@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser};
+use clap::Args;
 use vg_env::ObjectKind;
 
 use crate::episode::load_policy;
@@ -29,12 +29,6 @@ pub struct DemoArgs {
     pub lambda: f64,
 }
 
-#[derive(Parser)]
-struct ReconstructCli {
-    #[command(flatten)]
-    args: crate::reconstruct::ReconstructArgs,
-}
-
 /// Runs `vgrasp demo`.
 #[allow(clippy::print_stdout)]
 pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
@@ -52,7 +46,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
         .clone()
         .unwrap_or_else(|| asset("assets/motions/sphere.keypoints.json"));
     println!("1/4 reconstructing {}", input.display());
-    let rec = ReconstructCli::try_parse_from([
+    let rec = crate::reconstruct::parse_args([
         "reconstruct".to_string(),
         s(input.clone()),
         "-o".into(),
@@ -63,9 +57,8 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
         s(p("reference.bvh")),
         "--report".into(),
         s(p("report.json")),
-    ])
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
-    crate::reconstruct::run(&rec.args, progress)?;
+    ])?;
+    crate::reconstruct::run(&rec, progress)?;
     let reference = load_reference(&p("reference.json"))?;
 
     // 2-3. evaluate on the three objects

@@ -115,18 +115,16 @@ pub(crate) struct AcrossSeeds {
 
 impl AcrossSeeds {
     fn of(runs: Vec<String>, s: &[EvalSummary]) -> Self {
-        let ms = |f: &dyn Fn(&EvalSummary) -> f64| {
-            let (m, sd) = crate::learn::mean_std(&s.iter().map(f).collect::<Vec<_>>());
+        let pair = |v: &[f64]| {
+            let (m, sd) = crate::learn::mean_std(v);
             [m, sd]
         };
+        let ms = |f: &dyn Fn(&EvalSummary) -> f64| pair(&s.iter().map(f).collect::<Vec<_>>());
         let etas: Vec<f64> = s.iter().filter_map(|e| e.eta).collect();
         AcrossSeeds {
             runs,
             sim: ms(&|e| e.sim),
-            eta: (!etas.is_empty()).then(|| {
-                let (m, sd) = crate::learn::mean_std(&etas);
-                [m, sd]
-            }),
+            eta: (!etas.is_empty()).then(|| pair(&etas)),
             eta_runs: etas.len(),
             grasp_rate: ms(&|e| e.grasp_rate),
             hold: ms(&|e| e.hold_success),

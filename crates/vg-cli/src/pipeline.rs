@@ -2,11 +2,11 @@
 //! is the command of the same name (reconstruct, train, eval with the baseline, render, record),
 //! run one after another into one folder, which is then an ordinary run folder.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser};
+use clap::Args;
 
 use crate::episode::{Driver, load_policy};
 use crate::learn::{BASELINE_LABEL, EvalCase, EvalSummary, TrainArgs, baseline_env, evaluate};
@@ -70,18 +70,6 @@ pub struct LearnArgs {
     pub grasp: Option<String>,
 }
 
-#[derive(Parser)]
-struct ReconstructCli {
-    #[command(flatten)]
-    args: crate::reconstruct::ReconstructArgs,
-}
-
-fn is_video(p: &Path) -> bool {
-    p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-        ["mp4", "mov", "avi", "mkv", "webm", "m4v"].contains(&e.to_ascii_lowercase().as_str())
-    })
-}
-
 fn step(k: usize, what: &str) {
     #[allow(clippy::print_stderr)]
     {
@@ -112,7 +100,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         &format!(
             "reconstructing {}{}",
             args.input.display(),
-            if is_video(&args.input) {
+            if crate::reconstruct::is_video(&args.input) {
                 " (pose with MediaPipe first)"
             } else {
                 ""
@@ -129,7 +117,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         "--report".into(),
         s(p("report.json")),
     ];
-    if is_video(&args.input) {
+    if crate::reconstruct::is_video(&args.input) {
         argv.extend(["--keypoints-out".into(), s(p("keypoints.json"))]);
     }
     if args.mirrored {
@@ -153,8 +141,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     if let Some(g) = &args.grasp {
         argv.extend(["--grasp".into(), g.clone()]);
     }
-    let rec = ReconstructCli::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{e}"))?;
-    crate::reconstruct::run(&rec.args, progress)?;
+    crate::reconstruct::run(&crate::reconstruct::parse_args(argv)?, progress)?;
 
     // 2. train on it
     step(2, &format!("training on it into {}", out.display()));

@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use vg_env::EnvConfig;
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
@@ -16,14 +15,6 @@ use vg_filter::reference::ReferenceFile;
 pub const REFERENCE_FILE: &str = "reference.json";
 /// The resolved hand spec in a run folder.
 pub const HAND_FILE: &str = "hand.toml";
-
-/// Lower-case hex sha256 of `bytes`.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
 
 /// The first 12 hex digits of a digest, for messages.
 pub fn short(digest: &str) -> &str {
@@ -53,7 +44,7 @@ impl Reference {
         let motion = ReferenceFile::parse(text, path)?.motion(path)?;
         Ok(Reference {
             path: path.to_path_buf(),
-            sha256: sha256_hex(&bytes),
+            sha256: crate::fsutil::sha256_hex(&bytes),
             bytes,
             motion,
         })

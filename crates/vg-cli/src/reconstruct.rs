@@ -161,14 +161,44 @@ pub struct ReconstructArgs {
     pub report: Option<PathBuf>,
 }
 
-fn detect_format(path: &Path) -> Result<InputFormat> {
-    let ext = path
-        .extension()
+/// `vgrasp reconstruct`'s arguments from a command line (`argv[0]` is the command's name):
+/// how `demo` and `learn` run the reconstruction with the same options a user would type.
+pub fn parse_args<I, T>(argv: I) -> Result<ReconstructArgs>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: ReconstructArgs,
+    }
+    use clap::Parser as _;
+    Ok(Cli::try_parse_from(argv)
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .args)
+}
+
+/// Whether `path` is a video, by its extension (what `detect_format` reads first).
+pub fn is_video(path: &Path) -> bool {
+    video_ext(&extension(path))
+}
+
+fn extension(path: &Path) -> String {
+    path.extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
-        .to_ascii_lowercase();
+        .to_ascii_lowercase()
+}
+
+fn video_ext(ext: &str) -> bool {
+    matches!(ext, "mp4" | "mov" | "avi" | "mkv" | "webm" | "m4v")
+}
+
+fn detect_format(path: &Path) -> Result<InputFormat> {
+    let ext = extension(path);
     Ok(match ext.as_str() {
-        "mp4" | "mov" | "avi" | "mkv" | "webm" | "m4v" => InputFormat::Video,
+        e if video_ext(e) => InputFormat::Video,
         "json" => InputFormat::Keypoints,
         "bvh" => InputFormat::Bvh,
         "csv" => InputFormat::Csv,
@@ -349,34 +379,28 @@ fn select_and_resample(
     args: &ReconstructArgs,
 ) -> Result<Motion> {
     let n = m.len();
-    if let Some((a, b)) = window {
-        let m = m
-            .window(a, b + 1)
-            .map_err(|e| anyhow::anyhow!("{}: --grasp auto: {e}", args.input.display()))?;
-        return resample(m, args);
-    }
-    let start = args
-        .start
-        .as_deref()
-        .map(|s| frame_of(s, m.fps, "--start"))
-        .transpose()?
-        .unwrap_or(0);
-    let end = args
-        .end
-        .as_deref()
-        .map(|s| frame_of(s, m.fps, "--end"))
-        .transpose()?
-        .unwrap_or(n);
+    let (start, end, what) = match window {
+        Some((a, b)) => (a, b + 1, "--grasp auto"),
+        None => {
+            let at = |v: &Option<String>, what, default| {
+                v.as_deref()
+                    .map(|s| frame_of(s, m.fps, what))
+                    .transpose()
+                    .map(|f| f.unwrap_or(default))
+            };
+            (
+                at(&args.start, "--start", 0)?,
+                at(&args.end, "--end", n)?,
+                "--start/--end",
+            )
+        }
+    };
     let m = if start > 0 || end < n {
         m.window(start, end)
-            .map_err(|e| anyhow::anyhow!("{}: --start/--end: {e}", args.input.display()))?
+            .map_err(|e| anyhow::anyhow!("{}: {what}: {e}", args.input.display()))?
     } else {
         m
     };
-    resample(m, args)
-}
-
-fn resample(m: Motion, args: &ReconstructArgs) -> Result<Motion> {
     anyhow::ensure!(
         args.fps_out.is_finite() && args.fps_out >= 0.0,
         "--fps-out must be >= 0, got {}",

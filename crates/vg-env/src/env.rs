@@ -704,12 +704,13 @@ impl GraspEnv {
         }
         self.t += 1;
         let blew_up = !self.scene_is_finite();
-        let mut m = if blew_up {
+        let m = if blew_up {
             Measured::default()
         } else {
             self.measure()
         };
-        m.tip_contact = if blew_up { [false; 5] } else { touching };
+        // physical contact, from the solver's impulses over the step's physics steps
+        let contact = if blew_up { [false; 5] } else { touching };
         let phase = self.t as f64 / self.reference.steps() as f64;
         let r = &self.reference;
         let k = self.t.min(r.steps());
@@ -732,10 +733,10 @@ impl GraspEnv {
         let reward = if blew_up { 0.0 } else { terms.total };
         self.ret += reward;
         self.sim_angles.push(m.angles);
-        let all = m.tip_contact.iter().all(|&c| c);
+        let all = contact.iter().all(|&c| c);
         self.eta.record(self.t - 1, m.centroid_dist(), all);
         for i in 0..5 {
-            self.tip_steps[i] += usize::from(m.tip_contact[i]);
+            self.tip_steps[i] += usize::from(contact[i]);
         }
         self.max_pen = self.max_pen.max(m.penetration);
         self.max_limit = self.max_limit.max(m.limit_violation);
@@ -745,7 +746,7 @@ impl GraspEnv {
         let truncated = !lost && (time_up || blew_up);
         self.info = StepInfo {
             reward: terms,
-            tip_contact: m.tip_contact,
+            tip_contact: contact,
             tip_near: m.tip_near,
             penetration: m.penetration,
             episode: None,
@@ -826,8 +827,6 @@ impl GraspEnv {
             tips,
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
             tip_near,
-            // set by `step` from the solver's impulses
-            tip_contact: [false; 5],
             centroid_offset: com - centroid,
             object_distance: com.coords.norm(),
             penetration,
@@ -872,10 +871,8 @@ impl GraspEnv {
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
         let steps = (seconds / self.cfg.dt()).round() as usize;
         let grip = self.cfg.hold_grip;
-        let solver = self
-            .cfg
-            .hold_solver
-            .unwrap_or([self.cfg.solver_iterations, self.cfg.pgs_iterations]);
+        let training = [self.cfg.solver_iterations, self.cfg.pgs_iterations];
+        let solver = self.cfg.hold_solver.unwrap_or(training);
         let Some(s) = self.scene.as_mut() else {
             return Err(EnvError::NeedsReset);
         };
@@ -917,8 +914,7 @@ impl GraspEnv {
             speed,
             success: HoldResult::passes(displacement, speed),
             solver,
-            at_training_solver: self.cfg.hold_solver.is_none()
-                || solver == [self.cfg.solver_iterations, self.cfg.pgs_iterations],
+            at_training_solver: solver == training,
             seconds,
         })
     }
@@ -998,10 +994,9 @@ struct Measured {
     angvel: [Vector3<f64>; NUM_LINKS],
     tips: [Point3<f64>; 5],
     tip_dist: [f64; 5],
-    /// Within `contact-tolerance` of the object.
+    /// Within `contact-tolerance` of the object (physical contact comes from the solver's
+    /// impulses during `step`, not from a measurement).
     tip_near: [bool; 5],
-    /// In physical contact with the object (positive normal impulse) during the step.
-    tip_contact: [bool; 5],
     /// The object's centre of mass minus the fingertip centroid, palm frame.
     centroid_offset: Vector3<f64>,
     object_distance: f64,
