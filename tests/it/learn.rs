@@ -975,3 +975,53 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
         "{stdout}"
     );
 }
+
+#[test]
+fn a_learned_wrist_trains_and_evaluates_with_its_three_more_actions() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bundled = std::fs::read_to_string(root().join("assets/config/default.toml")).unwrap();
+    assert!(
+        bundled.contains("mode = \"fixed\""),
+        "the bundled wrist is the paper's"
+    );
+    std::fs::write(
+        d.join("wrist.toml"),
+        bundled.replace("mode = \"fixed\"", "mode = \"learned\""),
+    )
+    .unwrap();
+    ok(
+        d,
+        &[
+            "train",
+            "--config",
+            "wrist.toml",
+            "--steps",
+            "720",
+            "--agents",
+            "8",
+            "--out",
+            "run",
+        ],
+    );
+    let policy = crate::json(&d.join("run/policy.json"));
+    assert_eq!(policy["action-dim"], 23, "20 joints and 3 wrist axes");
+    assert_eq!(policy["obs-dim"], 205, "199 and the wrist's 6");
+    let v = crate::ok_json(
+        d,
+        &[
+            "eval",
+            "--run",
+            "run",
+            "--episodes",
+            "2",
+            "--compare-baseline",
+            "--json",
+        ],
+    );
+    assert!(
+        v["sim"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)),
+        "{v}"
+    );
+    assert!(v["baseline"]["grasp_rate"].as_f64().is_some(), "{v}");
+}

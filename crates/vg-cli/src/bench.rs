@@ -588,7 +588,7 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRu
     ppo_cfg.total_timesteps = steps;
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
     let mut env = TimedEnv {
-        inner: crate::learn::PoolEnv::new(pool, cfg.env.max_joint_velocity),
+        inner: crate::learn::PoolEnv::new(pool, &cfg.env),
         step_seconds: 0.0,
     };
     let mut ppo = vg_ppo::Ppo::new(ppo_cfg, vg_ppo::EnvDims::of(&env), cfg.seed)?;

@@ -16,13 +16,11 @@ pub const DEFAULT_POLICY: &str = "assets/policy/sphere.json";
 
 /// What drives the hand through an episode.
 pub enum Driver<'a> {
-    /// A trained policy, deterministic (its mean action), actions in [-1, 1] scaled to
-    /// ±`max_vel` rad/s.
+    /// A trained policy, deterministic (its mean action), its outputs in [-1, 1] scaled as in
+    /// training ([`vg_env::EnvConfig::scale_actions`]).
     Policy {
         /// The policy.
         policy: &'a Policy,
-        /// The environment's `max-joint-velocity`.
-        max_vel: f64,
     },
     /// A proportional controller on the reference angles (`gain` × error, rad/s): the reference
     /// motion played through the physics, no learning involved.
@@ -89,11 +87,10 @@ impl LoadedPolicy {
         )
     }
 
-    /// The policy as a [`Driver`], with its run's velocity scale.
+    /// The policy as a [`Driver`].
     pub fn driver(&self) -> Driver<'_> {
         Driver::Policy {
             policy: &self.policy,
-            max_vel: self.config.env.max_joint_velocity,
         }
     }
 }
@@ -150,7 +147,7 @@ pub fn load_policy(run: Option<&Path>, policy: Option<&Path>) -> Result<LoadedPo
     };
     for (what, expected, found) in [
         ("obs_dim", config.env.obs_dim(), policy.obs_dim()),
-        ("action_dim", ACT_DIM, policy.action_dim()),
+        ("action_dim", config.env.act_dim(), policy.action_dim()),
     ] {
         if expected != found {
             let e = vg_ppo::PpoError::DimMismatch {
@@ -186,20 +183,28 @@ pub fn run_episode(
     if record {
         frames.push(env.scene_state().expect("a scene after reset"));
     }
+    // the wrist (when learned) keeps still under the non-learning drivers
+    let mut act = vec![0.0; env.act_dim()];
+    let mut scaled = vec![0.0f32; env.act_dim()];
     let info = loop {
-        let act: [f64; ACT_DIM] = match driver {
-            Driver::Policy { policy, max_vel } => {
+        match driver {
+            Driver::Policy { policy } => {
                 let a = policy
                     .act_deterministic(&obs)
                     .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
-                std::array::from_fn(|j| f64::from(a[j].clamp(-1.0, 1.0)) * max_vel)
+                env.config().scale_actions(&a, &mut scaled);
+                for (d, &v) in act.iter_mut().zip(&scaled) {
+                    *d = f64::from(v);
+                }
             }
             Driver::Track { gain } => {
                 let (sim, reference) = env.joint_angles().expect("a scene after reset");
-                std::array::from_fn(|j| gain * (reference[j] - sim[j]))
+                for j in 0..ACT_DIM {
+                    act[j] = gain * (reference[j] - sim[j]);
+                }
             }
-            Driver::Zero => [0.0; ACT_DIM],
-        };
+            Driver::Zero => {}
+        }
         let s = env.step(&act)?;
         obs.copy_from_slice(s.obs);
         let (done, info) = (s.terminated || s.truncated, *s.info);

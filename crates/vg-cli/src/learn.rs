@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 use vg_env::reward::REWARD_TERM_NAMES;
-use vg_env::{ACT_DIM, EnvConfig, EnvPool, EpisodeInfo, GraspEnv, ObjectKind, RewardMode};
+use vg_env::{EnvConfig, EnvPool, EpisodeInfo, GraspEnv, ObjectKind, RewardMode};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
 use vg_hand::{HandSpec, Morphology};
@@ -170,10 +170,11 @@ pub fn load_reference(path: &Path) -> Result<Motion> {
     Ok(r.motion(path)?)
 }
 
-/// vg-env's pool as a vg-ppo environment: actions in [-1, 1] scale to ±max joint velocity.
+/// vg-env's pool as a vg-ppo environment: actions in [-1, 1] scale as
+/// [`vg_env::EnvConfig::scale_actions`] says (the scaling evaluation uses too).
 pub struct PoolEnv {
     pool: EnvPool,
-    scale: f32,
+    env: EnvConfig,
     actions: Vec<f32>,
     names: Vec<String>,
     /// Episodes finished since the last drain.
@@ -181,13 +182,13 @@ pub struct PoolEnv {
 }
 
 impl PoolEnv {
-    /// Wraps a pool.
-    pub fn new(pool: EnvPool, max_vel: f64) -> Self {
-        let n = pool.len();
+    /// Wraps a pool of environments with the settings `env`.
+    pub fn new(pool: EnvPool, env: &EnvConfig) -> Self {
+        let n = pool.len() * pool.act_dim();
         PoolEnv {
             pool,
-            scale: max_vel as f32,
-            actions: vec![0.0; n * ACT_DIM],
+            env: env.clone(),
+            actions: vec![0.0; n],
             names: REWARD_TERM_NAMES
                 .iter()
                 .map(|t| format!("reward/{t}"))
@@ -205,7 +206,7 @@ impl VecEnv for PoolEnv {
         self.pool.obs_dim()
     }
     fn action_dim(&self) -> usize {
-        ACT_DIM
+        self.pool.act_dim()
     }
     fn scalar_names(&self) -> &[String] {
         &self.names
@@ -215,9 +216,7 @@ impl VecEnv for PoolEnv {
         Ok(())
     }
     fn step(&mut self, actions: &[f32], out: &mut StepBatch) -> Result<(), vg_ppo::EnvError> {
-        for (d, a) in self.actions.iter_mut().zip(actions) {
-            *d = a.clamp(-1.0, 1.0) * self.scale;
-        }
+        self.env.scale_actions(actions, &mut self.actions);
         self.pool.step(&self.actions)?;
         out.obs.copy_from_slice(&self.pool.obs);
         out.final_obs.copy_from_slice(&self.pool.final_obs);
@@ -517,7 +516,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     }
     let reference = &reference.motion;
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, reference)?;
-    let mut env = PoolEnv::new(pool, cfg.env.max_joint_velocity);
+    let mut env = PoolEnv::new(pool, &cfg.env);
     let mut ppo = if args.resume {
         // the budget may have been changed with --steps; everything else must agree
         Ppo::load_with_config(&ckpt_path, EnvDims::of(&env), cfg.seed, cfg.ppo.clone()).map_err(
@@ -627,7 +626,6 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         let (t_sim, t_eta, t_met) = if check {
             let driver = crate::episode::Driver::Policy {
                 policy: ppo.policy(),
-                max_vel: cfg.env.max_joint_velocity,
             };
             let (s, _) = evaluate(&target_case, &driver, "target", false)?;
             let met = target.met(s.sim, s.eta);
@@ -704,12 +702,12 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     }
     ppo.save(args.out.join("policy.json"))?;
     if let Some(path) = &args.record {
-        let policy =
-            vg_ppo::Policy::load_for(args.out.join("policy.json"), cfg.env.obs_dim(), ACT_DIM)?;
-        let driver = crate::episode::Driver::Policy {
-            policy: &policy,
-            max_vel: cfg.env.max_joint_velocity,
-        };
+        let policy = vg_ppo::Policy::load_for(
+            args.out.join("policy.json"),
+            cfg.env.obs_dim(),
+            cfg.env.act_dim(),
+        )?;
+        let driver = crate::episode::Driver::Policy { policy: &policy };
         let [lo, hi] = cfg.env.object.lambda_range;
         let mut runs = Vec::new();
         for &kind in &cfg.env.object.kinds {

@@ -2,16 +2,18 @@
 //! `env_checker`. Embedders run it on their configuration before training.
 
 use crate::EnvError;
-use crate::env::{ACT_DIM, GraspEnv};
+use crate::env::GraspEnv;
 
 fn fail(msg: String) -> EnvError {
     EnvError::Check(msg)
 }
 
 /// Checks that `env` keeps the contract: seeded resets repeat, observations have
-/// [`GraspEnv::obs_dim`] finite values (199, the paper's) with the phase running from 0 to 1, rewards are finite, an episode ends exactly once,
+/// [`GraspEnv::obs_dim`] finite values (199, the paper's) with the phase running from 0 to 1,
+/// rewards are finite, an episode ends exactly once,
 /// by truncation at [`GraspEnv::episode_steps`] unless the object is lost, with its summary on
-/// the last step only, and a NaN action or a step after the end is an error.
+/// the last step only, and a NaN action, an action of the wrong length or a step after the end is an
+/// error.
 pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
     let first = env.reset(Some(seed)).to_vec();
     let again = env.reset(Some(seed)).to_vec();
@@ -36,15 +38,19 @@ pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
             first[195]
         )));
     }
-    let mut nan = [0.0; ACT_DIM];
+    let zero = vec![0.0; env.act_dim()];
+    let mut nan = zero.clone();
     nan[0] = f64::NAN;
     if env.step(&nan).is_ok() {
         return Err(fail("a NaN action was accepted".into()));
     }
+    if env.step(&zero[1..]).is_ok() {
+        return Err(fail("an action one value short was accepted".into()));
+    }
     let steps = env.episode_steps();
     let mut phase = 0.0f32;
     for t in 1..=steps {
-        let s = env.step(&[0.0; ACT_DIM])?;
+        let s = env.step(&zero)?;
         if s.obs.len() != od || s.obs.iter().any(|v| !v.is_finite()) || !s.reward.is_finite() {
             return Err(fail(format!(
                 "step {t}: a non-finite observation or reward"
@@ -72,7 +78,7 @@ pub fn check_env(env: &mut GraspEnv, seed: u64) -> Result<(), EnvError> {
                     "truncated at step {t}, not at the time limit {steps}"
                 )));
             }
-            if env.step(&[0.0; ACT_DIM]).is_ok() {
+            if env.step(&zero).is_ok() {
                 return Err(fail(
                     "a step after the end of the episode was accepted".into(),
                 ));

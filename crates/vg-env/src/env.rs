@@ -29,9 +29,21 @@
 //! |---|---|
 //! | 199..202 | the object's centre of mass minus the fingertip centroid, palm frame, m |
 //!
+//! With a learned wrist (`[env.wrist] mode = "learned"`, not the paper's) six more values follow
+//! (after the three above when both are on):
+//!
+//! | range | what |
+//! |---|---|
+//! | +0..+3 | the palm's offset from its start, in the start palm frame, m |
+//! | +3..+6 | the object's centre of mass in the palm frame minus where it sits without placement noise, m |
+//!
 //! # Action
 //! 20 joint-velocity targets, rad/s, in [`vg_filter::JOINT_NAMES`] order, clipped to
-//! `±max-joint-velocity` (default 4 rad/s). A NaN action is an error.
+//! `±max-joint-velocity` (default 4 rad/s). A NaN action is an error. With a learned wrist
+//! three more values follow: the palm's translation velocity, m/s, in its start frame, clipped
+//! to `±wrist.max-speed`; the palm's offset from its start stays within `±wrist.max-offset` per
+//! axis ([`WristConfig`]). [`EnvConfig::act_dim`] says how many values an action has, and
+//! [`EnvConfig::scale_actions`] maps a policy's `[-1, 1]` outputs onto them.
 //!
 //! # Episode
 //! The reference motion is resampled at the control rate (30 Hz by default; each control step
@@ -62,8 +74,83 @@ pub const OBS_DIM: usize = 199;
 /// Observation length with `observe-object`: Eq. 4 and the object's offset from the fingertip
 /// centroid.
 pub const OBS_DIM_OBJECT: usize = OBS_DIM + 3;
-/// Action length: one velocity target per joint.
+/// Observation values a learned wrist adds: the palm's offset from its start and the object's
+/// offset from its nominal place (3 + 3, palm frame, m).
+pub const OBS_DIM_WRIST: usize = 6;
+/// The longest observation: [`OBS_DIM_OBJECT`] plus [`OBS_DIM_WRIST`].
+pub const OBS_DIM_MAX: usize = OBS_DIM_OBJECT + OBS_DIM_WRIST;
+/// Joint action length: one velocity target per joint.
 pub const ACT_DIM: usize = NUM_JOINTS;
+/// Action values of a learned wrist: the palm's translation velocity (m/s, palm frame).
+pub const WRIST_DIM: usize = 3;
+/// The longest action: [`ACT_DIM`] plus [`WRIST_DIM`].
+pub const ACT_DIM_MAX: usize = ACT_DIM + WRIST_DIM;
+
+/// The name of action value `i`: a joint of [`vg_filter::JOINT_NAMES`], then `wrist_x`,
+/// `wrist_y`, `wrist_z` (`action_<i>` past those).
+pub fn action_name(i: usize) -> String {
+    match i.checked_sub(ACT_DIM) {
+        None => vg_filter::JOINT_NAMES[i].to_string(),
+        Some(k) if k < WRIST_DIM => format!("wrist_{}", ["x", "y", "z"][k]),
+        Some(_) => format!("action_{i}"),
+    }
+}
+
+/// How the palm moves during an episode (`[env.wrist] mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WristMode {
+    /// The palm stays where it starts (the paper's setting): the fingers alone reach the
+    /// object.
+    #[default]
+    Fixed,
+    /// The policy also drives the palm's translation (three more action values), within
+    /// `max-offset` of its start. Not the paper's: a wrist that can follow an object placed off
+    /// its nominal position, as D-Grasp actuates the wrist.
+    Learned,
+}
+
+/// The wrist (`[env.wrist]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct WristConfig {
+    /// Fixed or learned. Default `fixed`.
+    pub mode: WristMode,
+    /// Largest offset of the palm from its start, per axis of the start palm frame, m.
+    /// Default 0.01 (twice the evaluation's 5 mm placement noise).
+    pub max_offset: f64,
+    /// Largest palm speed per axis, m/s: a policy output of ±1 means this. Default 0.05
+    /// (1.7 mm per control step at 30 Hz).
+    pub max_speed: f64,
+}
+
+impl Default for WristConfig {
+    fn default() -> Self {
+        WristConfig {
+            mode: WristMode::Fixed,
+            max_offset: 0.01,
+            max_speed: 0.05,
+        }
+    }
+}
+
+impl WristConfig {
+    /// Action values this wrist adds: 0 or [`WRIST_DIM`].
+    pub fn act_dim(&self) -> usize {
+        match self.mode {
+            WristMode::Fixed => 0,
+            WristMode::Learned => WRIST_DIM,
+        }
+    }
+
+    /// Observation values it adds: 0 or [`OBS_DIM_WRIST`].
+    pub fn obs_dim(&self) -> usize {
+        match self.mode {
+            WristMode::Fixed => 0,
+            WristMode::Learned => OBS_DIM_WRIST,
+        }
+    }
+}
 
 /// What the 20 action values mean.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -148,6 +235,8 @@ pub struct EnvConfig {
     /// Append the object's offset from the fingertip centroid (3 values, palm frame) to the
     /// observation: [`OBS_DIM_OBJECT`] values instead of the paper's [`OBS_DIM`]. Default false.
     pub observe_object: bool,
+    /// The wrist: fixed (the paper's) or learned. Default fixed.
+    pub wrist: WristConfig,
     /// The object is lost beyond this distance from the palm centre, m. Default 0.3.
     pub lost_distance: f64,
     /// Sim (Eq. 18) match threshold on the L2 norm of joint-angle differences, radians.
@@ -178,6 +267,7 @@ impl Default for EnvConfig {
             residual_gain: 10.0,
             contact_tolerance: 0.002,
             observe_object: false,
+            wrist: WristConfig::default(),
             lost_distance: 0.3,
             sim_d_min: 0.5,
             object: ObjectConfig::default(),
@@ -212,6 +302,8 @@ impl EnvConfig {
         pos("contact-frequency", self.contact_frequency)?;
         pos("static-contact-frequency", self.static_contact_frequency)?;
         pos("sim-d-min", self.sim_d_min)?;
+        pos("wrist.max-offset", self.wrist.max_offset)?;
+        pos("wrist.max-speed", self.wrist.max_speed)?;
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));
         }
@@ -233,12 +325,32 @@ impl EnvConfig {
         Ok(())
     }
 
-    /// The observation's length: [`OBS_DIM`], or [`OBS_DIM_OBJECT`] with `observe-object`.
+    /// The observation's length: [`OBS_DIM`], or [`OBS_DIM_OBJECT`] with `observe-object`,
+    /// plus [`OBS_DIM_WRIST`] with a learned wrist.
     pub fn obs_dim(&self) -> usize {
-        if self.observe_object {
+        let base = if self.observe_object {
             OBS_DIM_OBJECT
         } else {
             OBS_DIM
+        };
+        base + self.wrist.obs_dim()
+    }
+
+    /// The action's length: [`ACT_DIM`], plus [`WRIST_DIM`] with a learned wrist.
+    pub fn act_dim(&self) -> usize {
+        ACT_DIM + self.wrist.act_dim()
+    }
+
+    /// Maps policy outputs in `[-1, 1]` (clipped there) onto actions in the environment's units:
+    /// joint values times `max-joint-velocity` (rad/s), wrist values times `wrist.max-speed`
+    /// (m/s). `unit` and `out` hold whole actions of [`EnvConfig::act_dim`] values each. This is
+    /// the one scaling training and evaluation both use.
+    pub fn scale_actions(&self, unit: &[f32], out: &mut [f32]) {
+        let n = self.act_dim();
+        let (joint, wrist) = (self.max_joint_velocity as f32, self.wrist.max_speed as f32);
+        for (k, (o, u)) in out.iter_mut().zip(unit).enumerate() {
+            let scale = if k % n < ACT_DIM { joint } else { wrist };
+            *o = u.clamp(-1.0, 1.0) * scale;
         }
     }
 
@@ -488,11 +600,15 @@ pub struct GraspEnv {
     lambda: f64,
     /// This episode's object placement offset (palm frame, m).
     offset: Vector3<f64>,
+    /// Where the object's centre sits without the offset (palm frame, m).
+    nominal: Point3<f64>,
+    /// The palm's offset from its start, in the start palm frame, m (zero with a fixed wrist).
+    wrist: Vector3<f64>,
     t: usize,
     /// The last step's action, for the hold test's `keep-control` grip.
     last_action: [f64; ACT_DIM],
     /// Room for the longest observation; the first `cfg.obs_dim()` are in use.
-    obs: [f32; OBS_DIM_OBJECT],
+    obs: [f32; OBS_DIM_MAX],
     info: StepInfo,
     // episode accumulators
     ret: f64,
@@ -520,6 +636,8 @@ impl GraspEnv {
             kind: cfg.object.kinds[0],
             lambda: cfg.object.lambda_range[0],
             offset: Vector3::zeros(),
+            nominal: Point3::origin(),
+            wrist: Vector3::zeros(),
             cfg,
             spec,
             reference,
@@ -528,7 +646,7 @@ impl GraspEnv {
             scene: None,
             t: 0,
             last_action: [0.0; ACT_DIM],
-            obs: [0.0; OBS_DIM_OBJECT],
+            obs: [0.0; OBS_DIM_MAX],
             info: StepInfo::default(),
             ret: 0.0,
             sim_angles: Vec::with_capacity(n),
@@ -586,6 +704,8 @@ impl GraspEnv {
         } else {
             Vector3::zeros()
         };
+        self.nominal = self.object_centre(Vector3::zeros());
+        self.wrist = Vector3::zeros();
         self.scene = Some(self.build_scene());
         self.t = 0;
         self.last_action = [0.0; ACT_DIM];
@@ -609,6 +729,17 @@ impl GraspEnv {
         self.lambda * self.cfg.object.base_size
     }
 
+    /// Where the object's centre goes for a placement offset (palm frame, m): the reference
+    /// grasp's fingertip centroid plus the offset, pushed out along the palmar normal if the
+    /// object would overlap the palm.
+    fn object_centre(&self, offset: Vector3<f64>) -> Point3<f64> {
+        let o = &self.cfg.object;
+        let min_z =
+            self.spec.palm.half_extents[2] + o.half_height(self.kind, self.object_size()) + 0.002;
+        let c = self.reference.grasp_centroid + offset;
+        Point3::new(c.x, c.y, c.z.max(min_z))
+    }
+
     fn build_scene(&self) -> Scene {
         let sim = self.cfg.sim_config();
         let mut world = sim.world().expect("validated settings");
@@ -622,10 +753,7 @@ impl GraspEnv {
         hand.set_joint_angles(&mut world, &self.reference.angles[0]);
         let size = self.object_size();
         let o = &self.cfg.object;
-        let c = self.reference.grasp_centroid;
-        let min_z = self.spec.palm.half_extents[2] + o.half_height(self.kind, size) + 0.002;
-        let c = c + self.offset;
-        let centre = Point3::new(c.x, c.y, c.z.max(min_z));
+        let centre = self.object_centre(self.offset);
         let h = o.half_extents(self.kind, size).map(|h| h as f32);
         let shape = match self.kind {
             ObjectKind::Sphere => ColliderBuilder::ball(h[0]),
@@ -678,16 +806,35 @@ impl GraspEnv {
         }
     }
 
-    /// Advances one control step with joint-velocity targets `action` (rad/s).
-    pub fn step(&mut self, action: &[f64; ACT_DIM]) -> Result<Step<'_>, EnvError> {
+    /// Advances one control step with `action`: [`EnvConfig::act_dim`] values, the joint
+    /// velocity targets (rad/s) and, with a learned wrist, the palm's velocity (m/s).
+    pub fn step(&mut self, action: &[f64]) -> Result<Step<'_>, EnvError> {
         if self.done || self.scene.is_none() {
             return Err(EnvError::NeedsReset);
+        }
+        if action.len() != self.cfg.act_dim() {
+            return Err(EnvError::ActionLength {
+                expected: self.cfg.act_dim(),
+                found: action.len(),
+            });
         }
         if let Some(j) = action.iter().position(|a| a.is_nan()) {
             return Err(EnvError::NanAction { joint: j });
         }
-        self.last_action = *action;
-        let targets = self.velocity_targets(action);
+        let joints: [f64; ACT_DIM] = std::array::from_fn(|j| action[j]);
+        self.last_action = joints;
+        let targets = self.velocity_targets(&joints);
+        if self.cfg.wrist.mode == WristMode::Learned {
+            let w = &self.cfg.wrist;
+            let dt = 1.0 / self.cfg.control_hz;
+            self.wrist = Vector3::from_fn(|i, _| {
+                let v = action[ACT_DIM + i].clamp(-w.max_speed, w.max_speed);
+                (self.wrist[i] + v * dt).clamp(-w.max_offset, w.max_offset)
+            });
+            let palm = self.palm_pose * Translation3::from(self.wrist);
+            let scene = self.scene.as_mut().expect("checked above");
+            scene.hand.set_palm_pose(&mut scene.world, palm);
+        }
         let mut touching = [false; 5];
         {
             let scene = self.scene.as_mut().expect("checked above");
@@ -798,7 +945,7 @@ impl GraspEnv {
         let links = s.hand.link_poses(world);
         let vels = s.hand.link_velocities(world);
         let tips = s.hand.fingertips(world);
-        let inv = self.palm_pose.inverse();
+        let inv = s.hand.palm_pose().inverse();
         let obj = &world.colliders[s.object_collider];
         let obj_pose = obj.position();
         let com = inv * Point3::from(isometry(obj_pose).translation.vector);
@@ -828,6 +975,7 @@ impl GraspEnv {
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
             tip_near,
             centroid_offset: com - centroid,
+            com,
             object_distance: com.coords.norm(),
             penetration,
             limit_violation,
@@ -850,15 +998,32 @@ impl GraspEnv {
         o[196] = self.lambda as f32;
         o[197] = m.tip_dist.iter().map(|d| d.max(0.0)).sum::<f64>() as f32;
         o[198] = m.centroid_dist() as f32;
+        let mut k = OBS_DIM;
         if self.cfg.observe_object {
             let d = m.centroid_offset;
-            o[OBS_DIM..OBS_DIM_OBJECT].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+            o[k..k + 3].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+            k += 3;
+        }
+        if self.cfg.wrist.mode == WristMode::Learned {
+            let (w, d) = (self.wrist, m.com - self.nominal);
+            o[k..k + 6].copy_from_slice(&[w.x, w.y, w.z, d.x, d.y, d.z].map(|v| v as f32));
         }
     }
 
     /// The observation's length (see the module docs).
     pub fn obs_dim(&self) -> usize {
         self.cfg.obs_dim()
+    }
+
+    /// The action's length ([`EnvConfig::act_dim`]).
+    pub fn act_dim(&self) -> usize {
+        self.cfg.act_dim()
+    }
+
+    /// The palm's offset from its start this episode (start palm frame, m): zero with a fixed
+    /// wrist.
+    pub fn wrist_offset(&self) -> Vector3<f64> {
+        self.wrist
     }
 
     /// The hold test of a finished episode: the motors hold the final pose (as `hold-grip`
@@ -925,7 +1090,7 @@ impl GraspEnv {
         use crate::scene::{HandShape, LinkShape, ObjectShape, SceneState};
         let s = self.scene.as_ref()?;
         let world = &s.world;
-        let palm = self.palm_pose;
+        let palm = s.hand.palm_pose();
         let t = self.t.min(self.reference.steps());
         let links = s.hand.link_poses(world).map(|l| palm * l);
         let reference_angles = self.reference.angles[t];
@@ -999,6 +1164,8 @@ struct Measured {
     tip_near: [bool; 5],
     /// The object's centre of mass minus the fingertip centroid, palm frame.
     centroid_offset: Vector3<f64>,
+    /// The object's centre of mass, palm frame.
+    com: Point3<f64>,
     object_distance: f64,
     penetration: f64,
     limit_violation: f64,

@@ -35,8 +35,9 @@ pub mod scene;
 
 pub use check::check_env;
 pub use env::{
-    ACT_DIM, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HOLD_MAX_DISPLACEMENT, HOLD_MAX_SPEED,
-    HOLD_SECONDS, HoldGrip, HoldResult, OBS_DIM, OBS_DIM_OBJECT, Step, StepInfo,
+    ACT_DIM, ACT_DIM_MAX, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HOLD_MAX_DISPLACEMENT,
+    HOLD_MAX_SPEED, HOLD_SECONDS, HoldGrip, HoldResult, OBS_DIM, OBS_DIM_MAX, OBS_DIM_OBJECT,
+    OBS_DIM_WRIST, Step, StepInfo, WRIST_DIM, WristConfig, WristMode,
 };
 pub use objects::{ObjectConfig, ObjectKind, PalmAxis};
 pub use pool::{AutoresetMode, EnvPool};
@@ -51,18 +52,26 @@ pub enum EnvError {
     #[error("{0}")]
     Config(String),
     /// An action value was NaN.
-    #[error("action for joint {} ({}) is NaN", joint, vg_filter::JOINT_NAMES[*joint])]
+    #[error("action {} ({}) is NaN", joint, env::action_name(*joint))]
     NanAction {
-        /// The joint.
+        /// The action's index: a joint ([`vg_filter::JOINT_NAMES`]), then the wrist's axes.
         joint: usize,
     },
     /// An action value in a batch was NaN.
-    #[error("action of env {env} for joint {} ({}) is NaN", joint, vg_filter::JOINT_NAMES[*joint])]
+    #[error("action {} ({}) of env {env} is NaN", joint, env::action_name(*joint))]
     NanActionIn {
         /// The environment.
         env: usize,
-        /// The joint.
+        /// The action's index, as in [`EnvError::NanAction`].
         joint: usize,
+    },
+    /// An action had the wrong number of values.
+    #[error("action: expected {expected} values, got {found}")]
+    ActionLength {
+        /// [`EnvConfig::act_dim`].
+        expected: usize,
+        /// What was given.
+        found: usize,
     },
     /// The environment broke its contract ([`check_env`]).
     #[error("check_env: {0}")]

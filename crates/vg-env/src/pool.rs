@@ -1,7 +1,7 @@
 //! [`EnvPool`]: `N` environments stepped in parallel with rayon over flat batched buffers.
 //!
-//! * Observations `N × obs_dim()` (199, or 202 with `observe-object`) and actions `N × 20`
-//!   are flat `f32` buffers, owned by the pool and reused: a step allocates nothing.
+//! * Observations `N × obs_dim()` (199, more with `observe-object` or a learned wrist) and
+//!   actions `N × act_dim()` (20, 23 with a learned wrist) are flat `f32` buffers, owned by the pool and reused: a step allocates nothing.
 //! * Autoreset ([`AutoresetMode::SameStep`]): an environment whose episode ended is reset within
 //!   the same step; its row of `obs` holds the first observation of the new episode, and its row
 //!   of `final_obs` the last observation of the old one (to bootstrap a truncated episode).
@@ -13,7 +13,7 @@ use vg_filter::Motion;
 use vg_hand::HandSpec;
 
 use crate::EnvError;
-use crate::env::{ACT_DIM, EnvConfig, GraspEnv, StepInfo};
+use crate::env::{ACT_DIM_MAX, EnvConfig, GraspEnv, StepInfo};
 
 /// What happens when an episode ends inside [`EnvPool::step`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -39,6 +39,7 @@ pub struct EnvPool {
     threads: rayon::ThreadPool,
     mode: AutoresetMode,
     obs_dim: usize,
+    act_dim: usize,
     /// Observations, `N × obs_dim()`.
     pub obs: Vec<f32>,
     /// Last observation of the episode that ended at this step (rows of other envs are stale).
@@ -78,6 +79,7 @@ impl EnvPool {
             threads,
             mode: AutoresetMode::SameStep,
             obs_dim: od,
+            act_dim: cfg.act_dim(),
             obs: vec![0.0; n * od],
             final_obs: vec![0.0; n * od],
             rewards: vec![0.0; n],
@@ -98,10 +100,14 @@ impl EnvPool {
         self.envs.len()
     }
 
-    /// Values per observation ([`crate::OBS_DIM`], or [`crate::OBS_DIM_OBJECT`] with
-    /// `observe-object`).
+    /// Values per observation ([`EnvConfig::obs_dim`]).
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
+    }
+
+    /// Values per action ([`EnvConfig::act_dim`]).
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
     }
 
     /// Always false: a pool has at least one environment.
@@ -135,21 +141,22 @@ impl EnvPool {
         self.obs[i * od..(i + 1) * od].copy_from_slice(o);
     }
 
-    /// Steps every environment with `actions` (`N × 20`, rad/s). A NaN action or a wrong length
-    /// is an error, and then no environment has moved.
+    /// Steps every environment with `actions` (`N × act_dim()`, in the environment's units:
+    /// rad/s, and m/s for a learned wrist). A NaN action or a wrong length is an error, and
+    /// then no environment has moved.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
-        let n = self.envs.len();
-        if actions.len() != n * ACT_DIM {
+        let (n, ad) = (self.envs.len(), self.act_dim);
+        if actions.len() != n * ad {
             return Err(EnvError::Config(format!(
-                "actions: expected {} values ({n} × {ACT_DIM}), got {}",
-                n * ACT_DIM,
+                "actions: expected {} values ({n} × {ad}), got {}",
+                n * ad,
                 actions.len()
             )));
         }
         if let Some(k) = actions.iter().position(|a| a.is_nan()) {
             return Err(EnvError::NanActionIn {
-                env: k / ACT_DIM,
-                joint: k % ACT_DIM,
+                env: k / ad,
+                joint: k % ad,
             });
         }
         let (mode, od) = (self.mode, self.obs_dim);
@@ -166,7 +173,7 @@ impl EnvPool {
             envs.par_iter_mut()
                 .zip(obs.par_chunks_mut(od))
                 .zip(fin.par_chunks_mut(od))
-                .zip(actions.par_chunks(ACT_DIM))
+                .zip(actions.par_chunks(ad))
                 .zip(
                     rew.par_iter_mut()
                         .zip(term.par_iter_mut())
@@ -175,8 +182,11 @@ impl EnvPool {
                 )
                 .try_for_each(
                     |((((env, o), f), a), (((r, te), tr), info))| -> Result<(), EnvError> {
-                        let act: [f64; ACT_DIM] = std::array::from_fn(|j| f64::from(a[j]));
-                        let s = env.step(&act)?;
+                        let mut act = [0.0; ACT_DIM_MAX];
+                        for (d, &v) in act.iter_mut().zip(a) {
+                            *d = f64::from(v);
+                        }
+                        let s = env.step(&act[..ad])?;
                         *r = s.reward as f32;
                         *te = s.terminated;
                         *tr = s.truncated;

@@ -556,3 +556,159 @@ fn fingers_closing_at_full_speed_do_not_sink_into_the_object() {
     let pen = full_effort_penetration(0.75, -4.0, 0.0);
     assert!(pen > 4.0, "without soft CCD: {pen:.2} mm");
 }
+
+fn wrist_config() -> EnvConfig {
+    let mut cfg = EnvConfig {
+        action_mode: ActionMode::Residual,
+        ..EnvConfig::default()
+    };
+    cfg.wrist.mode = vg_env::WristMode::Learned;
+    cfg.object.kinds = vec![ObjectKind::Sphere];
+    cfg.object.lambda_range = [0.75, 0.75];
+    cfg
+}
+
+#[test]
+fn a_learned_wrist_takes_three_more_actions_and_moves_the_palm_within_its_bounds() {
+    let cfg = wrist_config();
+    assert_eq!(cfg.act_dim(), ACT_DIM + vg_env::WRIST_DIM);
+    assert_eq!(cfg.obs_dim(), OBS_DIM + vg_env::OBS_DIM_WRIST);
+    let mut env = GraspEnv::new(cfg.clone(), HandSpec::default(), &reference()).unwrap();
+    check_env(&mut env, 3).unwrap();
+    env.reset(Some(1));
+    let e = env.step(&[0.0; ACT_DIM]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            vg_env::EnvError::ActionLength {
+                expected: 23,
+                found: 20
+            }
+        ),
+        "{e}"
+    );
+    let mut nan = [0.0; ACT_DIM + 3];
+    nan[ACT_DIM + 1] = f64::NAN;
+    let e = env.step(&nan).unwrap_err().to_string();
+    assert!(e.contains("wrist_y") && e.contains("NaN"), "{e}");
+    let start = env.scene_state().unwrap();
+    // the same joint actions on a fixed wrist, for the hand in the palm frame
+    let mut fixed_cfg = cfg.clone();
+    fixed_cfg.wrist.mode = vg_env::WristMode::Fixed;
+    let mut fixed = GraspEnv::new(fixed_cfg, HandSpec::default(), &reference()).unwrap();
+    fixed.reset(Some(1));
+    let (w, dt) = (cfg.wrist, 1.0 / cfg.control_hz);
+    // +x at twice the speed limit (clipped to it), -z at half of it
+    let mut action = [0.0; ACT_DIM + 3];
+    action[ACT_DIM] = 2.0 * w.max_speed;
+    action[ACT_DIM + 2] = -0.5 * w.max_speed;
+    for k in 1..=12 {
+        let obs = env.step(&action).unwrap().obs.to_vec();
+        fixed.step(&[0.0; ACT_DIM]).unwrap();
+        let want_x = (k as f64 * w.max_speed * dt).min(w.max_offset);
+        let want_z = -(k as f64 * 0.5 * w.max_speed * dt).min(w.max_offset);
+        let off = env.wrist_offset();
+        assert!(
+            (off.x - want_x).abs() < 1e-12 && off.y == 0.0,
+            "{k}: {off:?}"
+        );
+        assert!((off.z - want_z).abs() < 1e-12, "{k}: {off:?}");
+        // the palm moved by the offset in its own start frame, the fingers with it
+        let s = env.scene_state().unwrap();
+        let moved = (start.palm.inverse() * s.palm).translation.vector;
+        assert!(
+            (moved - off).norm() < 1e-5,
+            "{k}: palm moved {moved:?}, offset {off:?}"
+        );
+        let f = fixed.scene_state().unwrap();
+        for i in 0..5 {
+            let (tip, tip_fixed) = (s.palm.inverse() * s.tips[i], f.palm.inverse() * f.tips[i]);
+            assert!(
+                (tip - tip_fixed).norm() < 1e-4,
+                "{k}: tip {i} in the palm frame"
+            );
+            let world = (s.tips[i] - f.tips[i]) - start.palm.rotation * off;
+            assert!(
+                world.norm() < 1e-4,
+                "{k}: tip {i} moved {world:?} besides the palm"
+            );
+        }
+        // the observation's wrist values: the offset, and the object relative to its nominal
+        // place (no placement noise here: minus the offset)
+        for i in 0..3 {
+            assert!((f64::from(obs[OBS_DIM + i]) - off[i]).abs() < 1e-6);
+            assert!(
+                (f64::from(obs[OBS_DIM + 3 + i]) + off[i]).abs() < 1e-5,
+                "{k} {i}"
+            );
+        }
+    }
+    assert_eq!(
+        env.wrist_offset().x,
+        w.max_offset,
+        "the offset stops at its bound"
+    );
+}
+
+#[test]
+fn a_still_learned_wrist_plays_the_same_episode_as_a_fixed_one() {
+    let mut fixed_cfg = wrist_config();
+    fixed_cfg.wrist.mode = vg_env::WristMode::Fixed;
+    let mut fixed = GraspEnv::new(fixed_cfg, HandSpec::default(), &reference()).unwrap();
+    let mut learned = GraspEnv::new(wrist_config(), HandSpec::default(), &reference()).unwrap();
+    fixed.reset(Some(5));
+    learned.reset(Some(5));
+    let (a, b) = loop {
+        let a = *fixed.step(&[0.0; ACT_DIM]).unwrap().info;
+        let b = *learned.step(&[0.0; ACT_DIM + 3]).unwrap().info;
+        if let (Some(a), Some(b)) = (a.episode, b.episode) {
+            break (a, b);
+        }
+    };
+    assert!(
+        (a.sim - b.sim).abs() < 1e-9,
+        "Sim {} against {}",
+        a.sim,
+        b.sim
+    );
+    assert_eq!(a.all_tips_step, b.all_tips_step);
+    assert_eq!(a.tip_contact_steps, b.tip_contact_steps);
+    assert!(
+        a.tip_contact_steps.iter().sum::<usize>() > 20,
+        "the tips touch the sphere"
+    );
+    match (a.eta, b.eta) {
+        (Some(x), Some(y)) => assert!((x.value - y.value).abs() < 1e-4, "η {x:?} against {y:?}"),
+        (None, None) => {}
+        other => panic!("η {other:?}"),
+    }
+}
+
+#[test]
+fn scale_actions_maps_unit_outputs_to_joint_and_wrist_units() {
+    let cfg = wrist_config();
+    let n = cfg.act_dim();
+    let unit: Vec<f32> = (0..2 * n)
+        .map(|k| if k % 2 == 0 { 0.5 } else { -3.0 })
+        .collect();
+    let mut out = vec![0.0; 2 * n];
+    cfg.scale_actions(&unit, &mut out);
+    for (k, v) in out.iter().enumerate() {
+        let scale = if k % n < ACT_DIM {
+            cfg.max_joint_velocity
+        } else {
+            cfg.wrist.max_speed
+        } as f32;
+        let want = if k % 2 == 0 { 0.5 * scale } else { -scale };
+        assert_eq!(*v, want, "value {k}");
+    }
+    let mut pool = EnvPool::new(2, 1, &cfg, &HandSpec::default(), &reference()).unwrap();
+    assert_eq!(pool.act_dim(), n);
+    pool.reset(Some(0));
+    assert!(
+        pool.step(&[0.0; 2 * ACT_DIM]).is_err(),
+        "20 values per env are too few"
+    );
+    pool.step(&out).unwrap();
+    assert_eq!(pool.obs.len(), 2 * cfg.obs_dim());
+}

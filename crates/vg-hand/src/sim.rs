@@ -2,7 +2,8 @@
 //!
 //! # Layout in rapier
 //!
-//! - The palm is a **fixed** body with a cuboid collider.
+//! - The palm is a **fixed** body with a cuboid collider; [`Hand::set_palm_pose`] moves it
+//!   (a wrist driven in position) and the fingers with it.
 //! - Each finger is its own multibody, rooted on its own fixed, collider-less **anchor** body at
 //!   the knuckle (five 5-link chains step about twice as fast as one 25-link multibody):
 //!   `anchor -> revolute X (prox_x) -> knuckle body -> revolute Z (prox_z) -> proximal ->
@@ -443,6 +444,31 @@ impl Hand {
         self.palm_pose
     }
 
+    /// Moves the whole hand to a new palm pose (m), keeping its joint angles and velocities:
+    /// the palm and the five knuckle anchors are teleported (they are fixed bodies, so they
+    /// push nothing on the way), and the finger chains follow at once. This is a moving wrist
+    /// driven in position: a caller moving it a little every control step gets a hand that
+    /// translates or turns between steps, with the fingers' dynamics relative to the palm
+    /// unchanged (the palm's own acceleration exerts no inertial force on them).
+    pub fn set_palm_pose(&mut self, world: &mut PhysicsWorld, palm_pose: Isometry3<f64>) {
+        self.palm_pose = palm_pose;
+        if let Some(rb) = world.bodies.get_mut(self.palm) {
+            rb.set_position(pose(&palm_pose), true);
+        }
+        for (f, &a) in self.anchors.iter().enumerate() {
+            let base = palm_pose * self.kin.base_frames()[f];
+            if let Some(rb) = world.bodies.get_mut(a) {
+                rb.set_position(pose(&base), true);
+            }
+        }
+        for f in 0..5 {
+            if let Some((mb, _)) = world.multibody_joints.get_mut(self.joints[4 * f]) {
+                mb.forward_kinematics(&world.bodies, true);
+                mb.update_rigid_bodies(&mut world.bodies, true);
+            }
+        }
+    }
+
     /// The palm's (fixed) body.
     pub fn palm_body(&self) -> RigidBodyHandle {
         self.palm
@@ -763,6 +789,12 @@ impl HandSim {
     pub fn set_joint_position_targets(&mut self, targets: &[f64; NUM_JOINTS]) -> &mut Self {
         self.hand
             .set_joint_position_targets(&mut self.world, targets);
+        self
+    }
+
+    /// See [`Hand::set_palm_pose`] (m).
+    pub fn set_palm_pose(&mut self, palm_pose: Isometry3<f64>) -> &mut Self {
+        self.hand.set_palm_pose(&mut self.world, palm_pose);
         self
     }
 

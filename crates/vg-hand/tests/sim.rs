@@ -343,6 +343,53 @@ fn palm_pose_moves_the_whole_hand() {
 }
 
 #[test]
+fn moving_the_palm_carries_the_fingers_and_keeps_their_motion() {
+    // two hands closing at the same velocity targets, one of them moved 1 mm a step
+    let mut still = sim();
+    let mut moving = sim();
+    let target: [f64; NUM_JOINTS] = std::array::from_fn(|j| if j % 4 == 1 { 0.0 } else { 1.0 });
+    still.set_joint_velocity_targets(&target);
+    moving.set_joint_velocity_targets(&target);
+    let start = moving.hand().palm_pose();
+    let n = steps(0.3);
+    for k in 1..=n {
+        let shift = nalgebra::Translation3::new(0.001 * k as f64, -0.0005 * k as f64, 0.0);
+        moving.set_palm_pose(shift * start);
+        still.step();
+        moving.step();
+    }
+    // in the palm frame the two hands are the same (within the f32 world)
+    let (a, b) = (still.link_poses(), moving.link_poses());
+    for i in 0..NUM_LINKS {
+        let d = (a[i].translation.vector - b[i].translation.vector).norm();
+        assert!(d < 1e-4, "{}: {d} m apart in the palm frame", LINK_NAMES[i]);
+    }
+    let (va, vb) = (still.joint_velocities(), moving.joint_velocities());
+    for j in 0..NUM_JOINTS {
+        assert!(
+            (va[j] - vb[j]).abs() < 1e-2,
+            "{}: {} against {} rad/s",
+            JOINT_NAMES[j],
+            va[j],
+            vb[j]
+        );
+    }
+    // and in the world the moved hand is where its palm went
+    let tip_still = still.hand().fingertips_world(still.world())[1];
+    let tip_moved = moving.hand().fingertips_world(moving.world())[1];
+    let want = nalgebra::Vector3::new(0.001 * n as f64, -0.0005 * n as f64, 0.0);
+    assert!(
+        ((tip_moved - tip_still) - want).norm() < 1e-4,
+        "{:?}",
+        tip_moved - tip_still
+    );
+    assert!(
+        moving.joint_angles()[2] > 0.2,
+        "the fingers closed while the palm moved"
+    );
+}
+
+#[test]
 fn closed_hand_holds_a_sphere_against_gravity() {
     use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
     // palm facing the floor, its underside 0.5 mm into the top of a 3.5 cm, 0.1 kg sphere
