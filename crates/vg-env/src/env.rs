@@ -220,6 +220,13 @@ pub struct EnvConfig {
     pub hold_solver: Option<[usize; 2]>,
     /// How the hand holds during the hold test. Default `keep-control`.
     pub hold_grip: HoldGrip,
+    /// Length of a hold phase inside each episode, s (not the paper's; default 0, none). After
+    /// the reference's last frame the support is removed, and the episode goes on this long
+    /// with the policy still acting, its reward adding the hold term `w-hold · r^h`
+    /// ([`crate::reward`]): training sees the hold, where without it only the separate hold
+    /// test does. The hold test after such an episode continues the same hold (from the same
+    /// release) up to its length, so the hold is judged from where the support was removed.
+    pub hold_phase: f64,
     /// Largest joint-velocity action, rad/s. Default 4. In `residual` mode this bounds the
     /// policy's correction; the feedforward is added on top (see [`ActionMode`]).
     pub max_joint_velocity: f64,
@@ -262,6 +269,7 @@ impl Default for EnvConfig {
             static_contact_frequency: SimConfig::default().static_contact_frequency,
             hold_solver: None,
             hold_grip: HoldGrip::KeepControl,
+            hold_phase: 0.0,
             max_joint_velocity: 4.0,
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
@@ -302,6 +310,12 @@ impl EnvConfig {
         pos("contact-frequency", self.contact_frequency)?;
         pos("static-contact-frequency", self.static_contact_frequency)?;
         pos("sim-d-min", self.sim_d_min)?;
+        if !(self.hold_phase.is_finite() && self.hold_phase >= 0.0) {
+            return Err(EnvError::Config(format!(
+                "env.hold-phase: must be finite and at least 0 s, got {}",
+                self.hold_phase
+            )));
+        }
         pos("wrist.max-offset", self.wrist.max_offset)?;
         pos("wrist.max-speed", self.wrist.max_speed)?;
         if self.substeps == 0 {
@@ -352,6 +366,11 @@ impl EnvConfig {
             let scale = if k % n < ACT_DIM { joint } else { wrist };
             *o = u.clamp(-1.0, 1.0) * scale;
         }
+    }
+
+    /// Control steps of the hold phase: `hold-phase` seconds at the control rate.
+    pub fn hold_phase_steps(&self) -> usize {
+        (self.hold_phase * self.control_hz).round() as usize
     }
 
     /// Physics time step, s: `1 / (control-hz · substeps)`.
@@ -604,6 +623,8 @@ pub struct GraspEnv {
     nominal: Point3<f64>,
     /// The palm's offset from its start, in the start palm frame, m (zero with a fixed wrist).
     wrist: Vector3<f64>,
+    /// In the hold phase: where the object was in the palm frame when its support was removed.
+    release: Option<Vector3<f64>>,
     t: usize,
     /// The last step's action, for the hold test's `keep-control` grip.
     last_action: [f64; ACT_DIM],
@@ -638,6 +659,7 @@ impl GraspEnv {
             offset: Vector3::zeros(),
             nominal: Point3::origin(),
             wrist: Vector3::zeros(),
+            release: None,
             cfg,
             spec,
             reference,
@@ -658,9 +680,10 @@ impl GraspEnv {
         })
     }
 
-    /// Control steps per episode.
+    /// Control steps per episode: the reference's, plus the hold phase's
+    /// ([`EnvConfig::hold_phase_steps`]).
     pub fn episode_steps(&self) -> usize {
-        self.reference.steps()
+        self.reference.steps() + self.cfg.hold_phase_steps()
     }
 
     /// The settings.
@@ -706,6 +729,7 @@ impl GraspEnv {
         };
         self.nominal = self.object_centre(Vector3::zeros());
         self.wrist = Vector3::zeros();
+        self.release = None;
         self.scene = Some(self.build_scene());
         self.t = 0;
         self.last_action = [0.0; ACT_DIM];
@@ -876,19 +900,23 @@ impl GraspEnv {
             tip_surface_dist: m.tip_dist.map(|d| d.max(0.0)),
             tip_contact: m.tip_near,
             centroid_dist: m.centroid_dist(),
+            hold_displacement: self.release.map(|start| (m.com.coords - start).norm()),
         });
         let reward = if blew_up { 0.0 } else { terms.total };
         self.ret += reward;
-        self.sim_angles.push(m.angles);
-        let all = contact.iter().all(|&c| c);
-        self.eta.record(self.t - 1, m.centroid_dist(), all);
+        // Sim and η are the reference phase's; the hold phase only adds its reward
+        if self.release.is_none() {
+            self.sim_angles.push(m.angles);
+            let all = contact.iter().all(|&c| c);
+            self.eta.record(self.t - 1, m.centroid_dist(), all);
+        }
         for i in 0..5 {
             self.tip_steps[i] += usize::from(contact[i]);
         }
         self.max_pen = self.max_pen.max(m.penetration);
         self.max_limit = self.max_limit.max(m.limit_violation);
         let lost = !blew_up && m.object_distance > self.cfg.lost_distance;
-        let time_up = self.t >= self.reference.steps();
+        let time_up = self.t >= self.episode_steps();
         let terminated = lost;
         let truncated = !lost && (time_up || blew_up);
         self.info = StepInfo {
@@ -901,6 +929,10 @@ impl GraspEnv {
         if terminated || truncated {
             self.done = true;
             self.info.episode = Some(self.episode_info(lost, blew_up));
+        } else if self.t == self.reference.steps() && self.release.is_none() {
+            // the reference is over: the hold phase begins
+            self.release = Some(m.com.coords);
+            self.release_object();
         }
         self.write_obs(&m);
         Ok(Step {
@@ -910,6 +942,16 @@ impl GraspEnv {
             truncated,
             info: &self.info,
         })
+    }
+
+    /// Removes the object's support: it turns dynamic, with the object's `damping`.
+    fn release_object(&mut self) {
+        let damping = self.cfg.object.damping as f32;
+        let s = self.scene.as_mut().expect("a scene after reset");
+        let rb = &mut s.world.bodies[s.object];
+        rb.set_body_type(rapier3d::prelude::RigidBodyType::Dynamic, true);
+        rb.set_linear_damping(damping);
+        rb.set_angular_damping(damping);
     }
 
     fn episode_info(&self, lost: bool, blew_up: bool) -> EpisodeInfo {
@@ -1033,8 +1075,16 @@ impl GraspEnv {
     /// the object ends within [`HOLD_MAX_DISPLACEMENT`] of where it was relative to the palm
     /// and moves slower than [`HOLD_MAX_SPEED`] relative to it ([`HoldResult::passes`]);
     /// [`HOLD_SECONDS`] is the length every report uses.
+    ///
+    /// After an episode with a hold phase (`hold-phase`), the support is already gone: the
+    /// test goes on from the episode's end, for what is left of `seconds` after the phase, and
+    /// measures the displacement from where the object was at the release.
     pub fn hold_test(&mut self, seconds: f64) -> Result<HoldResult, EnvError> {
-        let steps = (seconds / self.cfg.dt()).round() as usize;
+        let held = match self.release {
+            Some(_) => self.t.saturating_sub(self.reference.steps()) * self.cfg.substeps,
+            None => 0,
+        };
+        let steps = ((seconds / self.cfg.dt()).round() as usize).saturating_sub(held);
         let grip = self.cfg.hold_grip;
         let training = [self.cfg.solver_iterations, self.cfg.pgs_iterations];
         let solver = self.cfg.hold_solver.unwrap_or(training);
@@ -1045,14 +1095,15 @@ impl GraspEnv {
             let angles = s.hand.joint_angles(&s.world);
             s.hand.set_joint_position_targets(&mut s.world, &angles);
         }
-        let start = s.object_in_palm();
-        {
-            let damping = self.cfg.object.damping as f32;
-            let rb = &mut s.world.bodies[s.object];
-            rb.set_body_type(rapier3d::prelude::RigidBodyType::Dynamic, true);
-            rb.set_linear_damping(damping);
-            rb.set_angular_damping(damping);
-        }
+        let start = match self.release {
+            Some(start) => start,
+            None => {
+                let start = s.object_in_palm();
+                self.release_object();
+                start
+            }
+        };
+        let s = self.scene.as_mut().expect("checked above");
         // the next reset builds a new world, so these need no restoring
         let p = &mut s.world.integration_parameters;
         p.num_solver_iterations = solver[0];

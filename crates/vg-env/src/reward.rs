@@ -25,6 +25,11 @@
 //!     masses), `o` the object's centre of mass.
 //! * `w^G` by mode: `ours` ramps it as Eq. 8 (`φ / φ_trans` up to `φ_trans`, then 1);
 //!   `deepmimic` has `w^I = w^G = 1`; `imitation` has `w^G = 0`; `adaptation` has `w^I = 0`.
+//! * **Not the paper's: the hold reward.** In an episode's hold phase (`[env.hold-phase]`, off by
+//!   default) the reward also has `w^h r^h`, `r^h = exp(-d / d^h)`, `d` the object's
+//!   displacement relative to the palm since its support was removed: a grip that keeps the
+//!   object where it was earns up to `w^h` a step, one that lets it slide earns less, and one that
+//!   drops it ends the episode (the object is lost) and earns nothing more.
 
 use serde::{Deserialize, Serialize};
 
@@ -92,6 +97,13 @@ pub struct RewardConfig {
     pub dist_max: f64,
     /// `d_max^c`, metres. Default 0.1.
     pub centroid_max: f64,
+    /// `w^h`, weight of the hold reward during an episode's hold phase (`[env.hold-phase]`;
+    /// not the paper's). Default 1.
+    pub w_hold: f64,
+    /// `d^h`, the hold reward's length scale, metres: `r^h = exp(-d / d^h)`, `d` the object's
+    /// displacement relative to the palm since the support was removed. Default 0.005 (the
+    /// hold test's threshold).
+    pub hold_scale: f64,
 }
 
 impl Default for RewardConfig {
@@ -111,6 +123,8 @@ impl Default for RewardConfig {
             k_end: 20.0,
             dist_max: 0.1,
             centroid_max: 0.1,
+            w_hold: 1.0,
+            hold_scale: 0.005,
         }
     }
 }
@@ -134,6 +148,9 @@ pub struct RewardInputs {
     pub tip_contact: [bool; 5],
     /// `|c - o|`, fingertip centroid to object centre of mass, metres.
     pub centroid_dist: f64,
+    /// In the hold phase: the object's displacement relative to the palm since its support was
+    /// removed, metres. `None` outside it (no hold reward).
+    pub hold_displacement: Option<f64>,
 }
 
 /// Every term of one step's reward; unscaled terms and the weighted total.
@@ -151,6 +168,8 @@ pub struct RewardTerms {
     pub contact: f64,
     /// `r^c`, in [-1, 0].
     pub centroid: f64,
+    /// `r^h`, in (0, 1] during the hold phase, 0 outside it.
+    pub hold: f64,
     /// `R^I`.
     pub imitation: f64,
     /// `R^G`.
@@ -164,7 +183,7 @@ pub struct RewardTerms {
 }
 
 /// Names of the terms, in the order of [`RewardTerms::values`] (for `reward/<term>` logs).
-pub const REWARD_TERM_NAMES: [&str; 8] = [
+pub const REWARD_TERM_NAMES: [&str; 9] = [
     "rot",
     "vel",
     "end",
@@ -173,11 +192,12 @@ pub const REWARD_TERM_NAMES: [&str; 8] = [
     "centroid",
     "imitation",
     "adaptive",
+    "hold",
 ];
 
 impl RewardTerms {
     /// The terms in [`REWARD_TERM_NAMES`] order.
-    pub fn values(&self) -> [f64; 8] {
+    pub fn values(&self) -> [f64; 9] {
         [
             self.rot,
             self.vel,
@@ -187,6 +207,7 @@ impl RewardTerms {
             self.centroid,
             self.imitation,
             self.adaptive,
+            self.hold,
         ]
     }
 }
@@ -204,6 +225,7 @@ impl RewardConfig {
             ("k-rot", self.k_rot),
             ("k-vel", self.k_vel),
             ("k-end", self.k_end),
+            ("w-hold", self.w_hold),
         ];
         for (name, v) in fields {
             if !(v.is_finite() && v >= 0.0) {
@@ -225,6 +247,7 @@ impl RewardConfig {
         for (name, v) in [
             ("dist-max", self.dist_max),
             ("centroid-max", self.centroid_max),
+            ("hold-scale", self.hold_scale),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EnvError::Config(format!(
@@ -265,6 +288,9 @@ impl RewardConfig {
         let imitation = self.w_rot * rot + self.w_vel * vel + self.w_end * end;
         let adaptive = self.w_dist * dist + self.w_contact * contact + self.w_centroid * centroid;
         let (wi, wg) = self.weights(x.phase);
+        let hold = x
+            .hold_displacement
+            .map_or(0.0, |d| (-d.max(0.0) / self.hold_scale).exp());
         RewardTerms {
             rot,
             vel,
@@ -272,11 +298,12 @@ impl RewardConfig {
             dist,
             contact,
             centroid,
+            hold,
             imitation,
             adaptive,
             w_imitation: wi,
             w_adaptive: wg,
-            total: wi * imitation + wg * adaptive,
+            total: wi * imitation + wg * adaptive + self.w_hold * hold,
         }
     }
 }
@@ -294,6 +321,7 @@ mod tests {
             tip_surface_dist: [0.0; 5],
             tip_contact: [true; 5],
             centroid_dist: 0.0,
+            hold_displacement: None,
         }
     }
 
@@ -351,12 +379,23 @@ mod tests {
             tip_surface_dist: [1.0; 5],
             tip_contact: [false; 5],
             centroid_dist: 2.0,
+            hold_displacement: None,
         };
         let r = RewardConfig::default().reward(&x);
         for v in [r.rot, r.vel, r.end] {
             assert!(v > 0.0 && v <= 1.0);
         }
         assert_eq!((r.dist, r.contact, r.centroid), (-1.0, -1.0, -1.0));
+        assert_eq!(r.hold, 0.0, "no hold reward outside the hold phase");
+        let held = RewardConfig::default().reward(&RewardInputs {
+            hold_displacement: Some(0.005),
+            ..x
+        });
+        assert!((held.hold - (-1.0f64).exp()).abs() < 1e-12);
+        assert!(
+            (held.total - r.total - held.hold).abs() < 1e-12,
+            "w-hold = 1 adds r^h"
+        );
         let bad = RewardConfig {
             phi_trans: 0.0,
             ..Default::default()

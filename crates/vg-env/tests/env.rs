@@ -712,3 +712,74 @@ fn scale_actions_maps_unit_outputs_to_joint_and_wrist_units() {
     pool.step(&out).unwrap();
     assert_eq!(pool.obs.len(), 2 * cfg.obs_dim());
 }
+
+/// The residual feedforward alone on a λ 0.8 sphere with a `hold_phase` (s): every step's
+/// reward terms, the episode, and the hold test of [`vg_env::HOLD_SECONDS`] after it.
+fn feedforward_with_hold_phase(
+    hold_phase: f64,
+) -> (Vec<vg_env::RewardTerms>, vg_env::EpisodeInfo, HoldResult) {
+    let cfg = EnvConfig {
+        action_mode: ActionMode::Residual,
+        hold_phase,
+        ..EnvConfig::default()
+    };
+    let mut env = sphere_env(cfg, 0.8);
+    let mut terms = Vec::new();
+    let info = loop {
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        terms.push(s.info.reward);
+        if let Some(e) = s.info.episode {
+            break e;
+        }
+    };
+    (terms, info, env.hold_test(vg_env::HOLD_SECONDS).unwrap())
+}
+
+#[test]
+fn a_hold_phase_releases_the_object_rewards_the_hold_and_leaves_sim_and_eta_alone() {
+    let (plain_terms, plain, plain_hold) = feedforward_with_hold_phase(0.0);
+    let (terms, info, hold) = feedforward_with_hold_phase(0.5);
+    let n = plain_terms.len();
+    assert_eq!(terms.len(), n + 15, "half a second more at 30 Hz");
+    assert_eq!(info.length, n + 15);
+    assert!(plain_terms.iter().all(|t| t.hold == 0.0));
+    assert!(
+        terms[..n].iter().all(|t| t.hold == 0.0),
+        "no hold reward before the release"
+    );
+    assert!(
+        terms[n..].iter().all(|t| t.hold > 0.0 && t.hold <= 1.0),
+        "the hold phase earns r^h"
+    );
+    assert!(
+        (info.sim - plain.sim).abs() < 1e-12,
+        "Sim is the reference phase's"
+    );
+    assert_eq!(info.eta, plain.eta, "η is the reference phase's");
+    // the hold phase is the first half second of the same hold the test measures
+    assert!(
+        (hold.displacement - plain_hold.displacement).abs() < 2e-4,
+        "{} against {} m",
+        hold.displacement,
+        plain_hold.displacement
+    );
+    assert_eq!(hold.success, plain_hold.success);
+    let bad = EnvConfig {
+        hold_phase: -1.0,
+        ..EnvConfig::default()
+    };
+    let e = GraspEnv::new(bad, HandSpec::default(), &reference())
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("env.hold-phase"), "{e}");
+    let mut env = GraspEnv::new(
+        EnvConfig {
+            hold_phase: 0.5,
+            ..EnvConfig::default()
+        },
+        HandSpec::default(),
+        &reference(),
+    )
+    .unwrap();
+    check_env(&mut env, 2).unwrap();
+}
