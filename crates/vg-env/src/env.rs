@@ -625,6 +625,8 @@ pub struct GraspEnv {
     wrist: Vector3<f64>,
     /// In the hold phase: where the object was in the palm frame when its support was removed.
     release: Option<Vector3<f64>>,
+    /// A physics step panicked this episode (the world is not to be stepped again).
+    panicked: bool,
     t: usize,
     /// The last step's action, for the hold test's `keep-control` grip.
     last_action: [f64; ACT_DIM],
@@ -660,6 +662,7 @@ impl GraspEnv {
             nominal: Point3::origin(),
             wrist: Vector3::zeros(),
             release: None,
+            panicked: false,
             cfg,
             spec,
             reference,
@@ -730,6 +733,7 @@ impl GraspEnv {
         self.nominal = self.object_centre(Vector3::zeros());
         self.wrist = Vector3::zeros();
         self.release = None;
+        self.panicked = false;
         self.scene = Some(self.build_scene());
         self.t = 0;
         self.last_action = [0.0; ACT_DIM];
@@ -757,11 +761,15 @@ impl GraspEnv {
     /// grasp's fingertip centroid plus the offset, pushed out along the palmar normal if the
     /// object would overlap the palm.
     fn object_centre(&self, offset: Vector3<f64>) -> Point3<f64> {
-        let o = &self.cfg.object;
-        let min_z =
-            self.spec.palm.half_extents[2] + o.half_height(self.kind, self.object_size()) + 0.002;
         let c = self.reference.grasp_centroid + offset;
-        Point3::new(c.x, c.y, c.z.max(min_z))
+        Point3::new(c.x, c.y, c.z.max(self.min_object_z()))
+    }
+
+    /// The lowest the object's centre may sit along the palmar normal (palm frame, m): its
+    /// half height and 2 mm above the palm's face.
+    fn min_object_z(&self) -> f64 {
+        let o = &self.cfg.object;
+        self.spec.palm.half_extents[2] + o.half_height(self.kind, self.object_size()) + 0.002
     }
 
     fn build_scene(&self) -> Scene {
@@ -851,10 +859,15 @@ impl GraspEnv {
         if self.cfg.wrist.mode == WristMode::Learned {
             let w = &self.cfg.wrist;
             let dt = 1.0 / self.cfg.control_hz;
+            // the palm never moves into the object (the support is fixed and so is the palm:
+            // nothing would push them apart): along the palmar normal it keeps at least the
+            // clearance of the placement rule
+            let room = self.object_centre(self.offset).z - self.min_object_z();
             self.wrist = Vector3::from_fn(|i, _| {
                 let v = action[ACT_DIM + i].clamp(-w.max_speed, w.max_speed);
                 (self.wrist[i] + v * dt).clamp(-w.max_offset, w.max_offset)
             });
+            self.wrist.z = self.wrist.z.min(room.max(0.0));
             let palm = self.palm_pose * Translation3::from(self.wrist);
             let scene = self.scene.as_mut().expect("checked above");
             scene.hand.set_palm_pose(&mut scene.world, palm);
@@ -866,7 +879,15 @@ impl GraspEnv {
                 .hand
                 .set_joint_velocity_targets(&mut scene.world, &targets);
             for _ in 0..self.cfg.substeps {
-                scene.world.step();
+                // a state gone non-finite inside rapier's solver can trip its own assertions
+                // (a motor bound of NaN) before any check here sees it: that is a blow-up too
+                let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    scene.world.step();
+                }));
+                if stepped.is_err() {
+                    self.panicked = true;
+                    break;
+                }
                 let now = scene.tips_in_contact();
                 for (t, n) in touching.iter_mut().zip(now) {
                     *t |= n;
@@ -874,7 +895,7 @@ impl GraspEnv {
             }
         }
         self.t += 1;
-        let blew_up = !self.scene_is_finite();
+        let blew_up = self.panicked || !self.scene_is_finite();
         let m = if blew_up {
             Measured::default()
         } else {
@@ -1088,9 +1109,21 @@ impl GraspEnv {
         let grip = self.cfg.hold_grip;
         let training = [self.cfg.solver_iterations, self.cfg.pgs_iterations];
         let solver = self.cfg.hold_solver.unwrap_or(training);
-        let Some(s) = self.scene.as_mut() else {
+        if self.scene.is_none() {
             return Err(EnvError::NeedsReset);
-        };
+        }
+        if self.panicked || !self.scene_is_finite() {
+            self.done = true;
+            return Ok(HoldResult {
+                displacement: f64::INFINITY,
+                speed: f64::INFINITY,
+                success: false,
+                solver,
+                at_training_solver: solver == training,
+                seconds,
+            });
+        }
+        let s = self.scene.as_mut().expect("checked above");
         if grip == HoldGrip::LockPose {
             let angles = s.hand.joint_angles(&s.world);
             s.hand.set_joint_position_targets(&mut s.world, &angles);
@@ -1116,12 +1149,20 @@ impl GraspEnv {
             if let Some(targets) = targets {
                 s.hand.set_joint_velocity_targets(&mut s.world, &targets);
             }
-            s.world.step();
+            // as in `step`: a panic inside the solver is a blow-up, and the hold fails
+            let world = &mut s.world;
+            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| world.step())).is_err() {
+                self.panicked = true;
+                break;
+            }
         }
         let s = self.scene.as_ref().expect("checked above");
         let (end, vel) = (s.object_in_palm(), s.object_velocity_in_palm());
-        let d = (end - start).norm();
-        let v = vel.norm();
+        let (d, v) = if self.panicked {
+            (f64::INFINITY, f64::INFINITY)
+        } else {
+            ((end - start).norm(), vel.norm())
+        };
         let displacement = if d.is_finite() { d } else { f64::INFINITY };
         let speed = if v.is_finite() { v } else { f64::INFINITY };
         self.done = true;

@@ -783,3 +783,31 @@ fn a_hold_phase_releases_the_object_rewards_the_hold_and_leaves_sim_and_eta_alon
     .unwrap();
     check_env(&mut env, 2).unwrap();
 }
+
+#[test]
+fn a_learned_wrist_never_moves_the_palm_into_the_object() {
+    let mut cfg = wrist_config();
+    cfg.wrist.max_offset = 0.05;
+    cfg.object.lambda_range = [1.2, 1.2];
+    let mut env = GraspEnv::new(cfg.clone(), HandSpec::default(), &reference()).unwrap();
+    env.reset(Some(0));
+    let mut action = [0.0; ACT_DIM + 3];
+    action[ACT_DIM + 2] = cfg.wrist.max_speed; // along the palmar normal, toward the object
+    let mut last = 0.0;
+    for _ in 0..40 {
+        env.step(&action).unwrap();
+        let s = env.scene_state().unwrap();
+        let com = s.palm.inverse() * s.object_com();
+        let radius = 0.5 * s.object.size;
+        let gap = com.z - HandSpec::default().palm.half_extents[2] - radius;
+        assert!(
+            gap > 0.002 - 1e-6,
+            "the palm came within {gap} m of the sphere"
+        );
+        last = env.wrist_offset().z;
+    }
+    assert!(
+        last > 0.0 && last < 0.05,
+        "it moved toward the object and stopped: {last}"
+    );
+}
