@@ -5,9 +5,13 @@
 #   - Debian packages: mesa-vulkan-drivers + libvulkan1 (llvmpipe Vulkan for the wgpu renderer on
 #     CPU-only machines); skipped when already present.
 #   - A Python environment in `.venv/` with torch==2.13.0 (the libtorch that tch 0.26 links
-#     against) and mediapipe==0.10.21 (the `vgrasp pose` sidecar; its hand models ship in the wheel).
+#     against) and mediapipe==0.10.21 (the `vgrasp pose` sidecar; its hand models ship in the wheel),
+#     and the Python package's tooling and test dependencies (maturin, gymnasium,
+#     stable-baselines3, pytest).
+#   - The `vgrasp` Python package (crates/vg-py), built with maturin and installed into `.venv/`.
 #
-# A stamp file records what was installed, so a second run takes well under a second.
+# Stamp files record what was installed and from which sources, so a second run takes about a
+# second.
 # Usage: scripts/setup.sh            (from anywhere inside the repository)
 set -euo pipefail
 
@@ -18,7 +22,8 @@ TORCH_VERSION="2.13.0"
 MEDIAPIPE_VERSION="0.10.21"
 VENV="$root/.venv"
 STAMP="$VENV/.vgrasp-setup-v1"
-WANT="torch==$TORCH_VERSION mediapipe==$MEDIAPIPE_VERSION"
+PY_TOOLS="maturin==1.16.0 gymnasium==1.4.0 stable-baselines3==2.9.2 pytest==9.2.0"
+WANT="torch==$TORCH_VERSION mediapipe==$MEDIAPIPE_VERSION $PY_TOOLS"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
 
@@ -46,7 +51,8 @@ else
         python3 -m venv "$VENV"
     fi
     log "installing $WANT into $VENV (first time: a few minutes, about 5 GB)"
-    "$VENV/bin/pip" install --quiet --disable-pip-version-check "torch==$TORCH_VERSION" "mediapipe==$MEDIAPIPE_VERSION"
+    # shellcheck disable=SC2086
+    "$VENV/bin/pip" install --quiet --disable-pip-version-check "torch==$TORCH_VERSION" "mediapipe==$MEDIAPIPE_VERSION" $PY_TOOLS
     echo "$WANT" >"$STAMP"
 fi
 
@@ -61,4 +67,25 @@ torch_dir="$("$VENV/bin/python" -c "import os, sys, torch; print(os.path.relpath
 if [ "$(readlink "$VENV/libtorch" 2>/dev/null || true)" != "$torch_dir" ]; then
     log "linking $VENV/libtorch -> $torch_dir"
     ln -sfn "$torch_dir" "$VENV/libtorch"
+fi
+
+# --- the vgrasp Python package ---------------------------------------------------------------
+# Rebuilt when a source it is made of changed: the crate itself, the crates it links, the
+# vendored rapier, the bundled settings and reference it embeds, the lock file.
+py_sources="$(find crates/vg-py crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
+    assets/config assets/reference Cargo.lock -type f \( -name '*.rs' -o -name '*.py' -o -name '*.toml' \
+    -o -name '*.json' -o -name '*.lock' -o -name '*.patch' \) -not -path '*/tests/*' | LC_ALL=C sort \
+    | xargs sha256sum | sha256sum | cut -d' ' -f1)"
+PY_STAMP="$VENV/.vgrasp-python-package"
+if [ -f "$PY_STAMP" ] && [ "$(cat "$PY_STAMP")" = "$py_sources" ] \
+    && "$VENV/bin/python" -c "import vgrasp" 2>/dev/null; then
+    log "vgrasp Python package up to date"
+else
+    log "building the vgrasp Python package (crates/vg-py) into $VENV"
+    rm -rf target/wheels
+    "$VENV/bin/maturin" build --quiet --release -m crates/vg-py/Cargo.toml -o target/wheels \
+        -i "$VENV/bin/python" >&2
+    "$VENV/bin/pip" install --quiet --disable-pip-version-check --no-deps --force-reinstall \
+        target/wheels/vgrasp-*.whl
+    echo "$py_sources" >"$PY_STAMP"
 fi

@@ -14,3 +14,5 @@ echo "[test] cargo doc" >&2
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 echo "[test] cargo test" >&2
 cargo test --workspace --locked
+echo "[test] python tests (the vgrasp package)" >&2
+"$root/.venv/bin/python" -m pytest -q -p no:cacheprovider crates/vg-py/tests

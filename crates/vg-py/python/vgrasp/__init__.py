@@ -1,0 +1,44 @@
+"""vgrasp: the grasp environment of the vgrasp project, for Gymnasium.
+
+``vgrasp.GraspEnv`` is a ``gymnasium.Env`` and ``vgrasp.GraspVectorEnv`` a
+``gymnasium.vector.VectorEnv`` over the project's Rust environment (rapier3d physics, the
+observation of Eq. 4-6 and the reward of Eq. 7-17 of Wu et al.). Importing the package registers
+``vgrasp/Grasp-v0``::
+
+    import gymnasium as gym
+    import vgrasp
+
+    env = gym.make("vgrasp/Grasp-v0", object="sphere", lambda_range=(0.5, 1.0))
+    envs = gym.make_vec("vgrasp/Grasp-v0", num_envs=64, vectorization_mode="vector_entry_point")
+"""
+
+from vgrasp._vgrasp import __version__, action_names, reward_term_names, rollout
+from vgrasp.env import GraspEnv, GraspVectorEnv
+
+__all__ = [
+    "GraspEnv",
+    "GraspVectorEnv",
+    "__version__",
+    "action_names",
+    "register_envs",
+    "reward_term_names",
+    "rollout",
+]
+
+ENV_ID = "vgrasp/Grasp-v0"
+
+
+def register_envs() -> None:
+    """Registers ``vgrasp/Grasp-v0`` with Gymnasium (done on import; repeating it is harmless)."""
+    import gymnasium
+
+    if ENV_ID in gymnasium.registry:
+        return
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="vgrasp.env:GraspEnv",
+        vector_entry_point="vgrasp.env:GraspVectorEnv",
+    )
+
+
+register_envs()

@@ -1,0 +1,527 @@
+//! `vgrasp._vgrasp`: the Rust half of the `vgrasp` Python package.
+//!
+//! Two classes over vg-env, wrapped by the Gymnasium classes of `python/vgrasp/env.py`:
+//! * `Env`: one [`GraspEnv`] (`vgrasp.GraspEnv`);
+//! * `VectorEnv`: an [`EnvPool`] stepped on its rayon threads with the GIL released
+//!   (`vgrasp.GraspVectorEnv`).
+//!
+//! Actions come in `[-1, 1]` and are scaled by [`EnvConfig::scale_actions`], as `vgrasp train`
+//! scales a policy's outputs. Settings come from a run-config TOML (`vgrasp train --config`'s
+//! format; only its `hand` and `[env]` are read), by default the bundled
+//! `assets/config/default.toml`, compiled in. Bad arguments raise `ValueError` or `TypeError`
+//! naming the argument; nothing panics across the boundary.
+
+use std::path::Path;
+
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use vg_env::{ACT_DIM, EnvConfig, EnvError, EnvPool, GraspEnv, ObjectKind, StepInfo};
+use vg_filter::Motion;
+use vg_filter::reference::ReferenceFile;
+use vg_hand::{HandSpec, Morphology};
+
+/// The bundled training settings (`assets/config/default.toml`).
+const DEFAULT_CONFIG: &str = include_str!("../../../assets/config/default.toml");
+/// The bundled reference motion (`assets/reference/sphere.json`).
+const DEFAULT_REFERENCE: &str = include_str!("../../../assets/reference/sphere.json");
+
+fn value_error(what: &str, e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(format!("{what}: {e}"))
+}
+
+fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::NeedsReset => PyRuntimeError::new_err(e.to_string()),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// What both classes are built from.
+struct Settings {
+    cfg: EnvConfig,
+    spec: HandSpec,
+    reference: Motion,
+}
+
+/// The `hand` and `[env]` of a run-config TOML; other sections are `vgrasp train`'s.
+#[derive(serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+struct RunSettings {
+    #[serde(default)]
+    hand: Option<String>,
+    #[serde(default)]
+    env: EnvConfig,
+}
+
+fn hand_spec(name: &str) -> PyResult<HandSpec> {
+    if name.ends_with(".toml") {
+        return HandSpec::from_toml_file(name).map_err(|e| value_error(&format!("hand {name}"), e));
+    }
+    name.parse::<Morphology>()
+        .map(Morphology::spec)
+        .map_err(|e| value_error("hand", e))
+}
+
+fn settings(
+    reference: Option<&str>,
+    object: Vec<String>,
+    lambda_range: (f64, f64),
+    hand: Option<&str>,
+    config: Option<&str>,
+) -> PyResult<Settings> {
+    let (text, cfg_name) = match config {
+        Some(p) => (
+            std::fs::read_to_string(p).map_err(|e| value_error(&format!("config {p}"), e))?,
+            p.to_string(),
+        ),
+        None => (
+            DEFAULT_CONFIG.to_string(),
+            "the bundled settings".to_string(),
+        ),
+    };
+    let run: RunSettings =
+        toml::from_str(&text).map_err(|e| value_error(&format!("config {cfg_name}"), e))?;
+    let mut cfg = run.env;
+    if object.is_empty() {
+        return Err(PyValueError::new_err(
+            "object: at least one object is needed",
+        ));
+    }
+    cfg.object.kinds = object
+        .iter()
+        .map(|o| {
+            o.parse::<ObjectKind>()
+                .map_err(|e| value_error("object", e))
+        })
+        .collect::<PyResult<_>>()?;
+    cfg.object.lambda_range = [lambda_range.0, lambda_range.1];
+    cfg.validate().map_err(|e| value_error("settings", e))?;
+    let hand_name = hand
+        .map(str::to_string)
+        .or(run.hand)
+        .unwrap_or_else(|| "normal".into());
+    let spec = hand_spec(&hand_name)?;
+    let (text, path) = match reference {
+        Some(p) => (
+            std::fs::read_to_string(p).map_err(|e| value_error(&format!("reference {p}"), e))?,
+            p.to_string(),
+        ),
+        None => (
+            DEFAULT_REFERENCE.to_string(),
+            "assets/reference/sphere.json".to_string(),
+        ),
+    };
+    let file =
+        ReferenceFile::parse(&text, Path::new(&path)).map_err(|e| value_error("reference", e))?;
+    let reference = file
+        .motion(Path::new(&path))
+        .map_err(|e| value_error("reference", e))?;
+    Ok(Settings {
+        cfg,
+        spec,
+        reference,
+    })
+}
+
+/// A JSON value as Python objects (dicts, lists, floats, ints, bools, None).
+fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Number(n) => match n.as_i64() {
+            Some(i) => i.into_pyobject(py)?.into_any(),
+            None => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any(),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// A step's details as a dict: every reward term (`reward_terms`), the tips' physical contact
+/// (`tip_contact`) and proximity (`tip_near`), the deepest penetration (`penetration`, m) and,
+/// on the step that ends an episode, its summary (`episode`: Sim, η, ...).
+fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
+    let v = serde_json::to_value(info).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let d = to_py(py, &v)?.cast_into::<PyDict>()?;
+    if let Some(r) = d.get_item("reward")? {
+        d.set_item("reward_terms", r)?;
+        d.del_item("reward")?;
+    }
+    Ok(d)
+}
+
+fn unit_action(action: &PyReadonlyArray1<'_, f32>, n: usize) -> PyResult<Vec<f32>> {
+    let a = action
+        .as_slice()
+        .map_err(|e| value_error("action", e))?
+        .to_vec();
+    if a.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "action: expected {n} values, got {}",
+            a.len()
+        )));
+    }
+    if let Some(i) = a.iter().position(|v| v.is_nan()) {
+        return Err(PyValueError::new_err(format!(
+            "action: value {i} ({}) is NaN",
+            vg_env::env::action_name(i)
+        )));
+    }
+    Ok(a)
+}
+
+/// A float32 array and a float64 array, for Python.
+type F32<'py> = Bound<'py, PyArray1<f32>>;
+type F64<'py> = Bound<'py, PyArray1<f64>>;
+
+/// One grasp environment (`vgrasp.GraspEnv` wraps it).
+#[pyclass(module = "vgrasp._vgrasp")]
+struct Env {
+    env: GraspEnv,
+    scaled: Vec<f32>,
+    action: Vec<f64>,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (reference=None, object=vec!["sphere".to_string()], lambda_range=(0.5, 1.0), hand=None, config=None))]
+    fn new(
+        reference: Option<&str>,
+        object: Vec<String>,
+        lambda_range: (f64, f64),
+        hand: Option<&str>,
+        config: Option<&str>,
+    ) -> PyResult<Self> {
+        let s = settings(reference, object, lambda_range, hand, config)?;
+        let n = s.cfg.act_dim();
+        let env = GraspEnv::new(s.cfg, s.spec, &s.reference).map_err(env_error)?;
+        Ok(Env {
+            env,
+            scaled: vec![0.0; n],
+            action: vec![0.0; n],
+        })
+    }
+
+    /// Values per observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.env.obs_dim()
+    }
+
+    /// Values per action (20 joints, 3 more with a learned wrist).
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.env.act_dim()
+    }
+
+    /// Control steps per episode.
+    #[getter]
+    fn episode_steps(&self) -> usize {
+        self.env.episode_steps()
+    }
+
+    /// Control rate, Hz.
+    #[getter]
+    fn control_hz(&self) -> f64 {
+        self.env.config().control_hz
+    }
+
+    /// The environment settings, as the `[env]` TOML section.
+    fn config_toml(&self) -> PyResult<String> {
+        toml::to_string(self.env.config()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Starts an episode: `seed` re-seeds the environment, `None` goes on with its generator.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.env.reset(seed))
+    }
+
+    /// One control step with a `[-1, 1]` action: `(obs, reward, terminated, truncated, info)`.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<(F32<'py>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let unit = unit_action(&action, self.action.len())?;
+        self.env.config().scale_actions(&unit, &mut self.scaled);
+        for (a, &s) in self.action.iter_mut().zip(&self.scaled) {
+            *a = f64::from(s);
+        }
+        let s = self.env.step(&self.action).map_err(env_error)?;
+        let obs = PyArray1::from_slice(py, s.obs);
+        let info = info_dict(py, s.info)?;
+        Ok((obs, s.reward, s.terminated, s.truncated, info))
+    }
+
+    /// The hold test of a finished episode (`seconds` under gravity, the grip kept): a dict with
+    /// `displacement` (m), `speed` (m/s), `success`, `solver` and `seconds`.
+    #[pyo3(signature = (seconds=vg_env::HOLD_SECONDS))]
+    fn hold_test<'py>(&mut self, py: Python<'py>, seconds: f64) -> PyResult<Bound<'py, PyAny>> {
+        if !(seconds.is_finite() && seconds > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "seconds: must be > 0, got {seconds}"
+            )));
+        }
+        let h = self.env.hold_test(seconds).map_err(env_error)?;
+        let v = serde_json::to_value(h).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        to_py(py, &v)
+    }
+
+    /// The simulated and the reference joint angles now, radians (two arrays of 20).
+    fn joint_angles<'py>(&self, py: Python<'py>) -> PyResult<(F64<'py>, F64<'py>)> {
+        let (sim, reference) = self
+            .env
+            .joint_angles()
+            .ok_or_else(|| PyRuntimeError::new_err("call reset first"))?;
+        Ok((
+            PyArray1::from_slice(py, &sim),
+            PyArray1::from_slice(py, &reference),
+        ))
+    }
+}
+
+/// `num_envs` grasp environments stepped in parallel (`vgrasp.GraspVectorEnv` wraps it), with
+/// same-step autoreset.
+#[pyclass(module = "vgrasp._vgrasp")]
+struct VectorEnv {
+    pool: EnvPool,
+    cfg: EnvConfig,
+    scaled: Vec<f32>,
+}
+
+#[pymethods]
+impl VectorEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, reference=None, object=vec!["sphere".to_string()], lambda_range=(0.5, 1.0), hand=None, config=None, threads=None))]
+    fn new(
+        num_envs: usize,
+        reference: Option<&str>,
+        object: Vec<String>,
+        lambda_range: (f64, f64),
+        hand: Option<&str>,
+        config: Option<&str>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs: must be at least 1"));
+        }
+        let s = settings(reference, object, lambda_range, hand, config)?;
+        let pool = EnvPool::new(
+            num_envs,
+            threads.unwrap_or(0),
+            &s.cfg,
+            &s.spec,
+            &s.reference,
+        )
+        .map_err(env_error)?;
+        Ok(VectorEnv {
+            scaled: vec![0.0; num_envs * s.cfg.act_dim()],
+            pool,
+            cfg: s.cfg,
+        })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.pool.len()
+    }
+
+    /// Values per observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.pool.obs_dim()
+    }
+
+    /// Values per action.
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.pool.act_dim()
+    }
+
+    /// Resets every environment (environment `i` seeded from `(seed, i)`; `None` goes on with
+    /// their generators): the observations, `num_envs × obs_dim`.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray2<f32>> {
+        let od = self.pool.obs_dim();
+        let obs = self.pool.reset(seed).to_vec();
+        PyArray1::from_vec(py, obs)
+            .reshape([self.pool.len(), od])
+            .expect("the pool's observations are num_envs x obs_dim")
+    }
+
+    /// Steps every environment with `[-1, 1]` actions (`num_envs × act_dim`), the GIL released
+    /// while the pool steps. Returns `(obs, rewards, terminated, truncated, final_obs, infos)`;
+    /// an environment whose episode ended has been reset in the same step, its row of
+    /// `final_obs` holding the last observation of the old episode. `infos` holds per-env
+    /// arrays: `reward_terms` (`num_envs × 9`, [`vg_env::reward::REWARD_TERM_NAMES`] order),
+    /// `tip_contact` and `tip_near` (`num_envs × 5`), `penetration`, and `episodes`, a list of
+    /// `(env, summary)` for the episodes that ended.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyDict>,
+    )> {
+        let (n, ad, od) = (self.pool.len(), self.pool.act_dim(), self.pool.obs_dim());
+        let shape = actions.shape().to_vec();
+        if shape != [n, ad] {
+            return Err(PyValueError::new_err(format!(
+                "actions: expected shape ({n}, {ad}), got {shape:?}"
+            )));
+        }
+        let unit = actions.as_slice().map_err(|e| value_error("actions", e))?;
+        if let Some(k) = unit.iter().position(|v| v.is_nan()) {
+            return Err(PyValueError::new_err(format!(
+                "actions: env {} value {} ({}) is NaN",
+                k / ad,
+                k % ad,
+                vg_env::env::action_name(k % ad)
+            )));
+        }
+        self.cfg.scale_actions(unit, &mut self.scaled);
+        let (pool, scaled) = (&mut self.pool, &self.scaled);
+        py.detach(|| pool.step(scaled)).map_err(env_error)?;
+        let p = &self.pool;
+        let mat = |v: &[f32], cols: usize| {
+            PyArray1::from_slice(py, v)
+                .reshape([n, cols])
+                .expect("row-major num_envs x cols")
+        };
+        let obs = mat(&p.obs, od);
+        let final_obs = mat(&p.final_obs, od);
+        let rewards = PyArray1::from_slice(py, &p.rewards);
+        let terminated = PyArray1::from_slice(py, &p.terminated);
+        let truncated = PyArray1::from_slice(py, &p.truncated);
+        let terms: Vec<f32> = p
+            .infos
+            .iter()
+            .flat_map(|i| i.reward.values().map(|v| v as f32))
+            .collect();
+        let tip = |f: fn(&StepInfo) -> [bool; 5]| {
+            let v: Vec<bool> = p.infos.iter().flat_map(f).collect();
+            PyArray1::from_vec(py, v)
+                .reshape([n, 5])
+                .expect("num_envs x 5")
+        };
+        let infos = PyDict::new(py);
+        infos.set_item(
+            "reward_terms",
+            PyArray1::from_vec(py, terms)
+                .reshape([n, vg_env::reward::REWARD_TERM_NAMES.len()])
+                .expect("num_envs x terms"),
+        )?;
+        infos.set_item("tip_contact", tip(|i| i.tip_contact))?;
+        infos.set_item("tip_near", tip(|i| i.tip_near))?;
+        let pen: Vec<f32> = p.infos.iter().map(|i| i.penetration as f32).collect();
+        infos.set_item("penetration", PyArray1::from_vec(py, pen))?;
+        let mut episodes = Vec::new();
+        for (i, info) in p.infos.iter().enumerate() {
+            if let Some(e) = &info.episode {
+                let v =
+                    serde_json::to_value(e).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+                episodes.push((i, to_py(py, &v)?));
+            }
+        }
+        infos.set_item("episodes", episodes)?;
+        Ok((obs, rewards, terminated, truncated, final_obs, infos))
+    }
+}
+
+/// Plays one episode in Rust alone from `reset(seed)` with the given `[-1, 1]` actions (one
+/// row per step, stopping early if the episode ends) and returns the observations, reset's
+/// first: the reference the Python classes are checked against.
+#[pyfunction]
+#[pyo3(signature = (seed, actions, reference=None, object=vec!["sphere".to_string()], lambda_range=(0.5, 1.0), hand=None, config=None))]
+#[allow(clippy::too_many_arguments)]
+fn rollout<'py>(
+    py: Python<'py>,
+    seed: u64,
+    actions: PyReadonlyArray2<'py, f32>,
+    reference: Option<&str>,
+    object: Vec<String>,
+    lambda_range: (f64, f64),
+    hand: Option<&str>,
+    config: Option<&str>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let s = settings(reference, object, lambda_range, hand, config)?;
+    let ad = s.cfg.act_dim();
+    let shape = actions.shape().to_vec();
+    if shape.len() != 2 || shape[1] != ad {
+        return Err(PyValueError::new_err(format!(
+            "actions: expected shape (steps, {ad}), got {shape:?}"
+        )));
+    }
+    let unit = actions.as_slice().map_err(|e| value_error("actions", e))?;
+    let mut env = GraspEnv::new(s.cfg.clone(), s.spec, &s.reference).map_err(env_error)?;
+    let mut out = env.reset(Some(seed)).to_vec();
+    let od = env.obs_dim();
+    let mut scaled = vec![0.0f32; ad];
+    let mut act = vec![0.0f64; ad];
+    for row in unit.chunks(ad) {
+        s.cfg.scale_actions(row, &mut scaled);
+        for (a, &v) in act.iter_mut().zip(&scaled) {
+            *a = f64::from(v);
+        }
+        let step = env.step(&act).map_err(env_error)?;
+        out.extend_from_slice(step.obs);
+        if step.terminated || step.truncated {
+            break;
+        }
+    }
+    let rows = out.len() / od;
+    Ok(PyArray1::from_vec(py, out)
+        .reshape([rows, od])
+        .expect("rows x obs_dim"))
+}
+
+/// The joint names, then the wrist's axes: what each action value drives.
+#[pyfunction]
+fn action_names(act_dim: usize) -> Vec<String> {
+    (0..act_dim).map(vg_env::env::action_name).collect()
+}
+
+/// The reward terms in the order of `infos["reward_terms"]`'s columns.
+#[pyfunction]
+fn reward_term_names() -> Vec<&'static str> {
+    vg_env::reward::REWARD_TERM_NAMES.to_vec()
+}
+
+#[pymodule]
+fn _vgrasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VectorEnv>()?;
+    m.add_function(wrap_pyfunction!(rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(action_names, m)?)?;
+    m.add_function(wrap_pyfunction!(reward_term_names, m)?)?;
+    m.add("JOINT_ACTIONS", ACT_DIM)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,172 @@
+"""The vgrasp Python package against Gymnasium's and Stable-Baselines3's checks."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vgrasp
+from vgrasp import GraspEnv, GraspVectorEnv
+
+
+def test_gymnasium_check_env_accepts_the_env():
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a checker warning is a failure, except one:
+        # the observation is unbounded (link velocities have no limit), as in Gymnasium's own
+        # MuJoCo environments, and the checker says so
+        warnings.filterwarnings("ignore", message=".*Box observation space (min|max)imum value")
+        check_env(GraspEnv(), skip_render_check=True)
+
+
+def test_stable_baselines3_check_env_accepts_the_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(GraspEnv(), warn=True)
+
+
+def test_spaces_and_an_episode_have_the_documented_shape():
+    env = GraspEnv()
+    assert env.observation_space.shape == (199,) and env.observation_space.dtype == np.float32
+    assert env.action_space.shape == (20,)
+    assert (env.action_space.low == -1).all() and (env.action_space.high == 1).all()
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (199,) and obs.dtype == np.float32 and obs[195] == 0.0
+    assert info == {}
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(np.zeros(20, np.float32))
+        steps += 1
+        assert math.isfinite(reward)
+        assert set(info["reward_terms"]) >= {"rot", "vel", "end", "centroid", "total", "hold"}
+        assert len(info["tip_contact"]) == 5 and len(info["tip_near"]) == 5
+        if terminated or truncated:
+            break
+        assert info["episode"] is None
+    assert steps == env.episode_steps
+    ep = info["episode"]
+    assert 0.0 <= ep["sim"] <= 1.0 and ep["length"] == steps
+    assert ep["eta"] is None or ep["eta"]["value"] >= 0.0
+    hold = env.hold_test()
+    assert set(hold) >= {"displacement", "speed", "success", "solver"}
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(20, np.float32))
+
+
+def test_python_steps_give_the_rust_rollouts_observations():
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(30, 20)).astype(np.float32)
+    rust = vgrasp.rollout(11, actions)
+    env = GraspEnv()
+    obs, _ = env.reset(seed=11)
+    python = [obs]
+    for a in actions:
+        obs, *_ = env.step(a)
+        python.append(obs)
+    np.testing.assert_array_equal(np.stack(python), rust)
+    # a float64 action list is the same action
+    env.reset(seed=11)
+    a, _, _, _, _ = env.step([float(v) for v in actions[0]])
+    np.testing.assert_array_equal(a, rust[1])
+
+
+def test_bad_arguments_raise_errors_naming_the_argument():
+    with pytest.raises(ValueError, match="object"):
+        GraspEnv(object="torus")
+    with pytest.raises(TypeError, match="lambda_range"):
+        GraspEnv(lambda_range=0.5)
+    with pytest.raises(ValueError, match="lambda"):
+        GraspEnv(lambda_range=(-1.0, 1.0))
+    with pytest.raises(ValueError, match="hand"):
+        GraspEnv(hand="huge")
+    with pytest.raises(ValueError, match="reference"):
+        GraspEnv(reference="/nonexistent/reference.json")
+    with pytest.raises(TypeError, match="seed"):
+        GraspEnv().reset(seed=-1)
+    env = GraspEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action: expected 20 values"):
+        env.step(np.zeros(19, np.float32))
+    nan = np.zeros(20, np.float32)
+    nan[7] = np.nan
+    with pytest.raises(ValueError, match="index_dist_x"):
+        env.step(nan)
+
+
+def test_a_config_file_sets_the_environment(tmp_path):
+    text = (vgrasp_root() / "assets/config/default.toml").read_text()
+    cfg = tmp_path / "wrist.toml"
+    cfg.write_text(text.replace('mode = "fixed"', 'mode = "learned"'))
+    env = GraspEnv(config=cfg)
+    assert env.observation_space.shape == (205,) and env.action_space.shape == (23,)
+    assert vgrasp.action_names(23)[-3:] == ["wrist_x", "wrist_y", "wrist_z"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[env]\ncontrol-hz = -1\n")
+    with pytest.raises(ValueError, match="control-hz"):
+        GraspEnv(config=bad)
+
+
+def test_the_vector_env_autoresets_in_the_same_step():
+    envs = GraspVectorEnv(4, threads=2)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    assert envs.observation_space.shape == (4, 199)
+    assert envs.action_space.shape == (4, 20)
+    obs, _ = envs.reset(seed=5)
+    assert obs.shape == (4, 199) and (obs[:, 195] == 0.0).all()
+    steps = GraspEnv().episode_steps
+    for t in range(1, steps + 1):
+        obs, rewards, terminated, truncated, infos = envs.step(np.zeros((4, 20), np.float32))
+        assert rewards.shape == (4,) and infos["reward_terms"].shape == (4, 9)
+        assert infos["tip_contact"].shape == (4, 5)
+        if t < steps:
+            assert "final_obs" not in infos and not (terminated | truncated).any()
+    # the fixed-length episodes all end on the last step, truncated
+    assert truncated.all() and not terminated.any()
+    assert infos["_final_obs"].all() and infos["_final_info"].all()
+    assert (infos["final_obs"][:, 195] == 1.0).all(), "the old episodes' last observations"
+    assert (obs[:, 195] == 0.0).all(), "the new episodes' first observations"
+    sims = infos["final_info"]["sim"]
+    assert all(0.0 <= s <= 1.0 for s in sims) and infos["final_info"]["_sim"].all()
+
+
+def test_the_vector_env_is_deterministic_across_thread_counts():
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, size=(20, 3, 20)).astype(np.float32)
+
+    def run(threads: int) -> np.ndarray:
+        envs = GraspVectorEnv(3, threads=threads)
+        out = [envs.reset(seed=9)[0]]
+        for a in actions:
+            out.append(envs.step(a)[0])
+        return np.stack(out)
+
+    np.testing.assert_array_equal(run(1), run(2))
+    with pytest.raises(ValueError, match=r"actions: expected shape \(3, 20\)"):
+        envs = GraspVectorEnv(3)
+        envs.reset(seed=0)
+        envs._pool.step(np.zeros((2, 20), np.float32))
+
+
+def test_make_and_make_vec_use_the_registration():
+    env = gym.make("vgrasp/Grasp-v0", object="cube", lambda_range=(0.75, 0.75))
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (199,) and obs[196] == pytest.approx(0.75)
+    envs = gym.make_vec("vgrasp/Grasp-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, GraspVectorEnv) and envs.num_envs == 8
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (8, 199)
+    envs.close()
+    env.close()
+
+
+def vgrasp_root():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[3]
