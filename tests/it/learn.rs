@@ -977,7 +977,7 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
 }
 
 #[test]
-fn a_learned_wrist_trains_and_evaluates_with_its_three_more_actions() {
+fn the_bundled_learned_wrist_settings_train_and_evaluate_with_three_more_actions() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let bundled = std::fs::read_to_string(root().join("assets/config/default.toml")).unwrap();
@@ -985,43 +985,57 @@ fn a_learned_wrist_trains_and_evaluates_with_its_three_more_actions() {
         bundled.contains("mode = \"fixed\""),
         "the bundled wrist is the paper's"
     );
-    std::fs::write(
-        d.join("wrist.toml"),
-        bundled.replace("mode = \"fixed\"", "mode = \"learned\""),
-    )
-    .unwrap();
-    ok(
-        d,
-        &[
-            "train",
-            "--config",
-            "wrist.toml",
-            "--steps",
-            "720",
-            "--agents",
-            "8",
-            "--out",
-            "run",
-        ],
-    );
-    let policy = crate::json(&d.join("run/policy.json"));
-    assert_eq!(policy["action-dim"], 23, "20 joints and 3 wrist axes");
-    assert_eq!(policy["obs-dim"], 205, "199 and the wrist's 6");
-    let v = crate::ok_json(
-        d,
-        &[
-            "eval",
-            "--run",
-            "run",
-            "--episodes",
-            "2",
-            "--compare-baseline",
-            "--json",
-        ],
-    );
-    assert!(
-        v["sim"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)),
-        "{v}"
-    );
-    assert!(v["baseline"]["grasp_rate"].as_f64().is_some(), "{v}");
+    for name in ["wrist", "protocol-b"] {
+        let config = root().join(format!("assets/config/{name}.toml"));
+        let text = std::fs::read_to_string(&config).unwrap();
+        assert!(text.contains("mode = \"learned\""), "{name}");
+        let out = format!("run-{name}");
+        ok(
+            d,
+            &[
+                "train",
+                "--config",
+                config.to_str().unwrap(),
+                "--steps",
+                "720",
+                "--agents",
+                "8",
+                "--out",
+                &out,
+            ],
+        );
+        let policy = crate::json(&d.join(&out).join("policy.json"));
+        assert_eq!(policy["action-dim"], 23, "20 joints and 3 wrist axes");
+        assert_eq!(policy["obs-dim"], 205, "199 and the wrist's 6");
+        let v = crate::ok_json(
+            d,
+            &[
+                "eval",
+                "--run",
+                &out,
+                "--object",
+                "cube",
+                "--episodes",
+                "2",
+                "--compare-baseline",
+                "--json",
+            ],
+        );
+        assert!(
+            v["sim"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)),
+            "{v}"
+        );
+        assert!(v["baseline"]["grasp_rate"].as_f64().is_some(), "{v}");
+        let ep = &v["per_episode"][0];
+        assert_eq!(
+            ep["wrist_offset_mm"].as_array().map(Vec::len),
+            Some(3),
+            "{ep}"
+        );
+        assert_eq!(
+            ep["tip_contact_steps"].as_array().map(Vec::len),
+            Some(5),
+            "{ep}"
+        );
+    }
 }

@@ -159,8 +159,15 @@ struct Report {
     steps_per_run: Option<u64>,
     /// The evaluation episodes' object placement noise, m.
     jitter: f64,
-    /// The `ours` policy observes the object's offset (`observe-object`).
+    /// The `ours` policy observes the object's offset (`observe-object`, or the learned
+    /// wrist's observation).
     observes_object: bool,
+    /// The `ours` policy drives the wrist (`[env.wrist] mode = "learned"`).
+    #[serde(default)]
+    learned_wrist: bool,
+    /// What `ours` was trained on: its objects, λ range and placement noise (m).
+    #[serde(default)]
+    trained_on: Option<(Vec<vg_env::ObjectKind>, [f64; 2], f64)>,
     train_seconds: Vec<(String, f64)>,
     ablation: Vec<Row>,
     shape: Vec<Row>,
@@ -448,7 +455,14 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         policy: ours_label,
         steps_per_run: args.steps,
         jitter: args.jitter,
-        observes_object: ours.config.env.observe_object,
+        observes_object: ours.config.env.observe_object
+            || ours.config.env.wrist.mode == vg_env::WristMode::Learned,
+        learned_wrist: ours.config.env.wrist.mode == vg_env::WristMode::Learned,
+        trained_on: Some((
+            ours.config.env.object.kinds.clone(),
+            ours.config.env.object.lambda_range,
+            ours.config.env.object.position_noise,
+        )),
         train_seconds,
         ablation,
         shape,
@@ -607,10 +621,44 @@ fn markdown(r: &Report, seconds: f64) -> String {
         o,
         "Sim is Eq. 18 (LCSS of joint angles, `d_min` = 0.5 rad). η is Eq. 19, the fingertip centroid's distance to the object's centre of mass at the first step all five tips are in physical contact with the object (a contact pair with a positive normal impulse), divided by λ × the 8 cm base size. An episode where that never happens is a failed grasp: it has no η, the *grasp rate* counts the episodes that have one, and η averages those only (\"–\" when none grasped). *Hold* is the share of episodes whose object, once its support is removed, stays within 5 mm of where it was relative to the palm and moves slower than 1 cm/s after 2 s under gravity, at the solver settings the policy was trained with (a hold marked *at 8x4* was measured at the run's own `hold-solver` instead, as older runs set). Each row averages the evaluation episodes (± is the standard deviation), with the object placed up to {:.1} mm off its nominal position along each axis at random ({}). The *no placement noise* columns are the paper's setting: the object exactly where the reference grasp closes, one episode (they would all be the same); *target met* judges both. The *baseline* plays the reference through the physics with its feedforward alone (zero residual actions, no learning) on the same episodes; *policy − baseline* is what learning adds, in percentage points (Sim, η, grasp rate, hold; a negative η difference is an improvement).\n\n",
         1e3 * r.jitter,
-        if r.observes_object {
-            "the policy observes the offset: `observe-object`"
+        match (r.learned_wrist, r.observes_object) {
+            (true, _) =>
+                "the policy observes the offset and moves its wrist: `[env.wrist] mode = \"learned\"`, not the paper's",
+            (false, true) => "the policy observes the offset: `observe-object`",
+            (false, false) => "the policy does not observe the offset",
+        }
+    );
+    let (kinds, range, noise) =
+        r.trained_on
+            .clone()
+            .unwrap_or((vec![vg_env::ObjectKind::Sphere], [0.5, 1.0], 0.0));
+    let trained = format!(
+        "{} at λ {}-{}{}",
+        kinds
+            .iter()
+            .map(|k| format!("{}s", k.name()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        range[0],
+        range[1],
+        if noise > 0.0 {
+            format!(", {:.1} mm placement noise", 1e3 * noise)
         } else {
-            "the policy does not observe the offset"
+            String::new()
+        }
+    );
+    let _ = writeln!(
+        o,
+        "The policy called ours was trained on {trained}{}.\n",
+        if r.ablation.is_empty() {
+            let times: Vec<String> = r
+                .train_seconds
+                .iter()
+                .map(|(m, s)| format!("`{m}` {s:.0} s"))
+                .collect();
+            format!("; training took {}", times.join(", "))
+        } else {
+            String::new()
         }
     );
     if !r.ablation.is_empty() {
@@ -622,13 +670,20 @@ fn markdown(r: &Report, seconds: f64) -> String {
         }
         o.push('\n');
     }
-    o.push_str("## Shape adaptation (Table 3): the sphere policy on each object, λ = 0.75\n\n");
+    let _ = write!(
+        o,
+        "## Shape adaptation (Table 3): the policy (trained on {trained}) on each object, λ = 0.75\n\n"
+    );
     table(&mut o, &r.shape, true);
     o.push_str("## Size adaptation (Table 4): spheres\n\n");
     table(&mut o, &r.size, true);
-    o.push_str("The paper has three sizes; the sweep from λ = 0.2 to 1.4 (training range 0.5-1):\n\n![size sweep](size_sweep.png)\n\n");
+    let _ = write!(
+        o,
+        "The paper has three sizes; the sweep from λ = 0.2 to 1.4 (training range {}-{}):\n\n![size sweep](size_sweep.png)\n\n",
+        range[0], range[1]
+    );
     table(&mut o, &r.sweep, false);
-    o.push_str("## Retargeting (Fig. 13): the sphere policy on other hands, λ = 0.75\n\n");
+    o.push_str("## Retargeting (Fig. 13): the policy on other hands, λ = 0.75\n\n");
     o.push_str("`long` scales every finger by 1.3, `short` by 0.7, `irregular` alternates thumb 1.3, index 0.7, middle 1.3, ring 0.7, little 1.3.\n\n");
     table(&mut o, &r.retargeting, false);
     o.push_str("![retargeting](retargeting.png)\n");

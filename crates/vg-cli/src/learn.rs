@@ -849,6 +849,11 @@ pub struct EvalEpisode {
     pub max_limit_violation_deg: f64,
     /// Sum of rewards.
     pub episode_return: f64,
+    /// Steps each fingertip (thumb first) spent in physical contact with the object.
+    pub tip_contact_steps: [usize; 5],
+    /// Where the palm ended relative to its start (start palm frame, mm): zero with a fixed
+    /// wrist.
+    pub wrist_offset_mm: [f64; 3],
 }
 
 /// Mean and population standard deviation.
@@ -1029,6 +1034,8 @@ pub fn evaluate(
             max_penetration_mm: ep.max_penetration_mm,
             max_limit_violation_deg: ep.max_limit_violation_deg,
             episode_return: ep.episode_return,
+            tip_contact_steps: ep.tip_contact_steps,
+            wrist_offset_mm: ep.wrist_offset_mm,
         });
         if record {
             recorded.push(run);

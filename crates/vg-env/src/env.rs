@@ -432,6 +432,9 @@ pub struct EpisodeInfo {
     pub max_penetration_mm: f64,
     /// Largest joint-limit violation over the episode, degrees.
     pub max_limit_violation_deg: f64,
+    /// The palm's offset from its start at the episode's end, in the start palm frame, mm (zero
+    /// with a fixed wrist).
+    pub wrist_offset_mm: [f64; 3],
     /// The object left the hand (terminated).
     pub object_lost: bool,
     /// The physics blew up (truncated, flagged).
@@ -988,6 +991,7 @@ impl GraspEnv {
             all_tips_step: self.eta.all_tips_step(),
             max_penetration_mm: 1000.0 * self.max_pen,
             max_limit_violation_deg: self.max_limit.to_degrees(),
+            wrist_offset_mm: (1000.0 * self.wrist).into(),
             object_lost: lost,
             blew_up,
             object: self.kind,
