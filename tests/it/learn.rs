@@ -436,9 +436,19 @@ fn experiment_paper_writes_its_report() {
         "86.24%",
         "76.10%",
         "irregular",
+        // what the bundled policy learnt from, and that it neither sees the offset nor moves
+        "trained on spheres at λ 0.5-1.",
+        "the policy does not observe the offset",
     ] {
         assert!(md.contains(s), "{s} in the report");
     }
+    assert_eq!(
+        serde_json::from_slice::<serde_json::Value>(
+            &std::fs::read(d.join("paper/results.json")).unwrap()
+        )
+        .unwrap()["learned_wrist"],
+        false
+    );
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("paper/results.json")).unwrap()).unwrap();
     assert_eq!(v["shape"].as_array().unwrap().len(), 3);

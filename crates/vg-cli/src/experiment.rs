@@ -650,7 +650,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
     let _ = writeln!(
         o,
         "The policy called ours was trained on {trained}{}.\n",
-        if r.ablation.is_empty() {
+        if r.ablation.is_empty() && !r.train_seconds.is_empty() {
             let times: Vec<String> = r
                 .train_seconds
                 .iter()
