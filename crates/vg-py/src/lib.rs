@@ -168,6 +168,15 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
+/// `unit` (policy outputs in `[-1, 1]`) as actions in the environment's units, through the one
+/// scaling training uses ([`EnvConfig::scale_actions`]); `scaled` is scratch of the same length.
+fn scale_into(cfg: &EnvConfig, unit: &[f32], scaled: &mut [f32], action: &mut [f64]) {
+    cfg.scale_actions(unit, scaled);
+    for (a, &s) in action.iter_mut().zip(scaled.iter()) {
+        *a = f64::from(s);
+    }
+}
+
 fn unit_action(action: &PyReadonlyArray1<'_, f32>, n: usize) -> PyResult<Vec<f32>> {
     let a = action
         .as_slice()
@@ -263,10 +272,7 @@ impl Env {
         action: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<(F32<'py>, f64, bool, bool, Bound<'py, PyDict>)> {
         let unit = unit_action(&action, self.action.len())?;
-        self.env.config().scale_actions(&unit, &mut self.scaled);
-        for (a, &s) in self.action.iter_mut().zip(&self.scaled) {
-            *a = f64::from(s);
-        }
+        scale_into(self.env.config(), &unit, &mut self.scaled, &mut self.action);
         let s = self.env.step(&self.action).map_err(env_error)?;
         let obs = PyArray1::from_slice(py, s.obs);
         let info = info_dict(py, s.info)?;
@@ -486,10 +492,7 @@ fn rollout<'py>(
     let mut scaled = vec![0.0f32; ad];
     let mut act = vec![0.0f64; ad];
     for row in unit.chunks(ad) {
-        s.cfg.scale_actions(row, &mut scaled);
-        for (a, &v) in act.iter_mut().zip(&scaled) {
-            *a = f64::from(v);
-        }
+        scale_into(&s.cfg, row, &mut scaled, &mut act);
         let step = env.step(&act).map_err(env_error)?;
         out.extend_from_slice(step.obs);
         if step.terminated || step.truncated {

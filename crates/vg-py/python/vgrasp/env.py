@@ -47,6 +47,24 @@ def _seed(seed: int | None) -> int | None:
     return int(seed)
 
 
+def _checked_reset(seed: int | None, options: dict[str, Any] | None) -> int | None:
+    if options:
+        raise ValueError(f"options: none are supported, got {sorted(options)}")
+    return _seed(seed)
+
+
+class _FirstSeed:
+    """The constructor's ``seed``: used by the first ``reset`` that is given none."""
+
+    def __init__(self, seed: int | None) -> None:
+        self._seed = seed
+
+    def take(self, seed: int | None) -> int | None:
+        if seed is None and self._seed is not None:
+            seed, self._seed = self._seed, None
+        return seed
+
+
 def _spaces(obs_dim: int, act_dim: int) -> tuple[spaces.Box, spaces.Box]:
     observation = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
     # a policy's outputs: scaled to rad/s (and m/s for a learned wrist) inside, as in training
@@ -101,7 +119,7 @@ class GraspEnv(gym.Env):
             hand=_path("hand", hand),
             config=_path("config", config),
         )
-        self._first_seed = _seed(seed)
+        self._seeds = _FirstSeed(_seed(seed))
         self.observation_space, self.action_space = _spaces(self._env.obs_dim, self._env.act_dim)
         self.metadata = {**self.metadata, "render_fps": self._env.control_hz}
 
@@ -113,13 +131,9 @@ class GraspEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        seed = _seed(seed)
-        if options:
-            raise ValueError(f"options: none are supported, got {sorted(options)}")
+        seed = _checked_reset(seed, options)
         super().reset(seed=seed)
-        if seed is None and self._first_seed is not None:
-            seed, self._first_seed = self._first_seed, None
-        return self._env.reset(seed), {}
+        return self._env.reset(self._seeds.take(seed)), {}
 
     def step(
         self, action: np.ndarray
@@ -182,7 +196,7 @@ class GraspVectorEnv(VectorEnv):
         )
         self.num_envs = self._pool.num_envs
         self.render_mode = render_mode
-        self._first_seed = _seed(seed)
+        self._seeds = _FirstSeed(_seed(seed))
         self.single_observation_space, self.single_action_space = _spaces(
             self._pool.obs_dim, self._pool.act_dim
         )
@@ -192,13 +206,9 @@ class GraspVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        seed = _seed(seed)
-        if options:
-            raise ValueError(f"options: none are supported, got {sorted(options)}")
+        seed = _checked_reset(seed, options)
         super().reset(seed=seed)
-        if seed is None and self._first_seed is not None:
-            seed, self._first_seed = self._first_seed, None
-        return self._pool.reset(seed), {}
+        return self._pool.reset(self._seeds.take(seed)), {}
 
     def step(
         self, actions: np.ndarray
