@@ -37,15 +37,44 @@ def test_sb3_vec_env_reports_episodes_as_sb3_expects():
         SB3VecEnv(object())
 
 
-def test_sb3_ppo_trains_on_it():
+def test_sb3_ppo_raises_the_return_on_it():
+    import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
 
     from vgrasp.sb3 import SB3VecEnv
 
-    vec = SB3VecEnv(GraspVectorEnv(8, threads=2))
-    model = PPO("MlpPolicy", vec, n_steps=90, batch_size=180, n_epochs=2, seed=0, device="cpu")
-    model.learn(total_timesteps=8 * 90 * 3)
-    assert len(model.ep_info_buffer) >= 8, "the episodes reached SB3's monitor buffer"
-    assert all(np.isfinite(e["r"]) for e in model.ep_info_buffer)
+    class Returns(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.now: list[float] = []
+            self.per_rollout: list[float] = []
+
+        def _on_step(self) -> bool:
+            self.now += [i["episode"]["r"] for i in self.locals["infos"] if "episode" in i]
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.per_rollout.append(float(np.mean(self.now)))
+            self.now = []
+
+    torch.set_num_threads(1)  # one thread: the run is the same every time
+    vec = SB3VecEnv(GraspVectorEnv(16, threads=1))
+    model = PPO(
+        "MlpPolicy",
+        vec,
+        n_steps=90,
+        batch_size=360,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0},
+    )
+    returns = Returns()
+    model.learn(total_timesteps=16 * 90 * 12, callback=returns)
+    r = returns.per_rollout
+    assert len(r) == 12 and all(np.isfinite(r))
+    assert len(model.ep_info_buffer) >= 16, "the episodes reached SB3's monitor buffer"
+    # 17,280 steps: the mean return of the last three rollouts above the first three's
+    assert np.mean(r[-3:]) > np.mean(r[:3]) + 0.5, r
     action, _ = model.predict(vec.reset(), deterministic=True)
-    assert action.shape == (8, 20)
+    assert action.shape == (16, 20)
