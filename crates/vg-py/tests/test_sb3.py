@@ -38,26 +38,21 @@ def test_sb3_vec_env_reports_episodes_as_sb3_expects():
 
 
 def test_sb3_ppo_raises_the_return_on_it():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from vgrasp.sb3 import SB3VecEnv
 
-    class Returns(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.now: list[float] = []
-            self.per_rollout: list[float] = []
-
-        def _on_step(self) -> bool:
-            self.now += [i["episode"]["r"] for i in self.locals["infos"] if "episode" in i]
-            return True
-
-        def _on_rollout_end(self) -> None:
-            self.per_rollout.append(float(np.mean(self.now)))
-            self.now = []
-
+    # the example's own per-rollout return callback
+    example = Path(__file__).resolve().parents[3] / "examples/python/sb3_ppo.py"
+    spec = importlib.util.spec_from_file_location("sb3_ppo", example)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["sb3_ppo"] = module
+    spec.loader.exec_module(module)
     torch.set_num_threads(1)  # one thread: the run is the same every time
     vec = SB3VecEnv(GraspVectorEnv(16, threads=1))
     model = PPO(
@@ -69,7 +64,7 @@ def test_sb3_ppo_raises_the_return_on_it():
         device="cpu",
         policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0},
     )
-    returns = Returns()
+    returns = module.Returns()
     model.learn(total_timesteps=16 * 90 * 12, callback=returns)
     r = returns.per_rollout
     assert len(r) == 12 and all(np.isfinite(r))
