@@ -17,7 +17,7 @@ pub const DEFAULT_POLICY: &str = "assets/policy/sphere.json";
 /// What drives the hand through an episode.
 pub enum Driver<'a> {
     /// A trained policy, deterministic (its mean action), its outputs in [-1, 1] scaled as in
-    /// training ([`vg_env::EnvConfig::scale_actions`]).
+    /// training ([`vg_env::EnvConfig::scale_action`]).
     Policy {
         /// The policy.
         policy: &'a Policy,
@@ -185,17 +185,13 @@ pub fn run_episode(
     }
     // the wrist (when learned) keeps still under the non-learning drivers
     let mut act = vec![0.0; env.act_dim()];
-    let mut scaled = vec![0.0f32; env.act_dim()];
     let info = loop {
         match driver {
             Driver::Policy { policy } => {
                 let a = policy
                     .act_deterministic(&obs)
                     .map_err(|e| anyhow::anyhow!("policy: {e}"))?;
-                env.config().scale_actions(&a, &mut scaled);
-                for (d, &v) in act.iter_mut().zip(&scaled) {
-                    *d = f64::from(v);
-                }
+                env.config().scale_action(&a, &mut act);
             }
             Driver::Track { gain } => {
                 let (sim, reference) = env.joint_angles().expect("a scene after reset");

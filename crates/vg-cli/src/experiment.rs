@@ -163,11 +163,9 @@ struct Report {
     /// wrist's observation).
     observes_object: bool,
     /// The `ours` policy drives the wrist (`[env.wrist] mode = "learned"`).
-    #[serde(default)]
     learned_wrist: bool,
     /// What `ours` was trained on: its objects, λ range and placement noise (m).
-    #[serde(default)]
-    trained_on: Option<(Vec<vg_env::ObjectKind>, [f64; 2], f64)>,
+    trained_on: (Vec<vg_env::ObjectKind>, [f64; 2], f64),
     train_seconds: Vec<(String, f64)>,
     ablation: Vec<Row>,
     shape: Vec<Row>,
@@ -458,11 +456,11 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         observes_object: ours.config.env.observe_object
             || ours.config.env.wrist.mode == vg_env::WristMode::Learned,
         learned_wrist: ours.config.env.wrist.mode == vg_env::WristMode::Learned,
-        trained_on: Some((
+        trained_on: (
             ours.config.env.object.kinds.clone(),
             ours.config.env.object.lambda_range,
             ours.config.env.object.position_noise,
-        )),
+        ),
         train_seconds,
         ablation,
         shape,
@@ -628,10 +626,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
             (false, false) => "the policy does not observe the offset",
         }
     );
-    let (kinds, range, noise) =
-        r.trained_on
-            .clone()
-            .unwrap_or((vec![vg_env::ObjectKind::Sphere], [0.5, 1.0], 0.0));
+    let (kinds, range, noise) = &r.trained_on;
     let trained = format!(
         "{} at λ {}-{}{}",
         kinds
@@ -641,7 +636,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
             .join(", "),
         range[0],
         range[1],
-        if noise > 0.0 {
+        if *noise > 0.0 {
             format!(", {:.1} mm placement noise", 1e3 * noise)
         } else {
             String::new()

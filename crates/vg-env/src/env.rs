@@ -360,12 +360,26 @@ impl EnvConfig {
     /// (m/s). `unit` and `out` hold whole actions of [`EnvConfig::act_dim`] values each. This is
     /// the one scaling training and evaluation both use.
     pub fn scale_actions(&self, unit: &[f32], out: &mut [f32]) {
+        let scale = self.unit_scale();
+        for (k, (o, &u)) in out.iter_mut().zip(unit).enumerate() {
+            *o = scale(k, u);
+        }
+    }
+
+    /// [`EnvConfig::scale_actions`] into `f64` for [`GraspEnv::step`]: the same `f32` values,
+    /// widened, as the pool widens them, so one policy output gives one action either way.
+    pub fn scale_action(&self, unit: &[f32], out: &mut [f64]) {
+        let scale = self.unit_scale();
+        for (k, (o, &u)) in out.iter_mut().zip(unit).enumerate() {
+            *o = f64::from(scale(k, u));
+        }
+    }
+
+    /// Value `k` of a batch of `[-1, 1]` outputs in the environment's units (`f32`).
+    fn unit_scale(&self) -> impl Fn(usize, f32) -> f32 {
         let n = self.act_dim();
         let (joint, wrist) = (self.max_joint_velocity as f32, self.wrist.max_speed as f32);
-        for (k, (o, u)) in out.iter_mut().zip(unit).enumerate() {
-            let scale = if k % n < ACT_DIM { joint } else { wrist };
-            *o = u.clamp(-1.0, 1.0) * scale;
-        }
+        move |k, u| u.clamp(-1.0, 1.0) * if k % n < ACT_DIM { joint } else { wrist }
     }
 
     /// Control steps of the hold phase: `hold-phase` seconds at the control rate.
@@ -578,6 +592,14 @@ impl Scene {
     /// holds a contact pair between the tip ball and the object whose normal impulse is
     /// positive. Proximity alone (a pair within the prediction distance the solver never had to
     /// push apart) does not count.
+    /// One physics step; false when it panicked. A state gone non-finite inside rapier's
+    /// solver can trip its own assertions (a motor bound of NaN) before any check outside sees
+    /// it: that is a blow-up, and the world is not to be stepped again.
+    fn step_world(&mut self) -> bool {
+        let world = &mut self.world;
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| world.step())).is_ok()
+    }
+
     fn tips_in_contact(&self) -> [bool; 5] {
         let tips = self.hand.tip_colliders();
         std::array::from_fn(|i| {
@@ -882,12 +904,7 @@ impl GraspEnv {
                 .hand
                 .set_joint_velocity_targets(&mut scene.world, &targets);
             for _ in 0..self.cfg.substeps {
-                // a state gone non-finite inside rapier's solver can trip its own assertions
-                // (a motor bound of NaN) before any check here sees it: that is a blow-up too
-                let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    scene.world.step();
-                }));
-                if stepped.is_err() {
+                if !scene.step_world() {
                     self.panicked = true;
                     break;
                 }
@@ -1110,24 +1127,37 @@ impl GraspEnv {
             None => 0,
         };
         let steps = ((seconds / self.cfg.dt()).round() as usize).saturating_sub(held);
-        let grip = self.cfg.hold_grip;
         let training = [self.cfg.solver_iterations, self.cfg.pgs_iterations];
         let solver = self.cfg.hold_solver.unwrap_or(training);
         if self.scene.is_none() {
             return Err(EnvError::NeedsReset);
         }
-        if self.panicked || !self.scene_is_finite() {
-            self.done = true;
-            return Ok(HoldResult {
-                displacement: f64::INFINITY,
-                speed: f64::INFINITY,
-                success: false,
-                solver,
-                at_training_solver: solver == training,
-                seconds,
-            });
-        }
-        let s = self.scene.as_mut().expect("checked above");
+        // a blown-up episode's world is not stepped again: its hold fails
+        let (d, v) = if self.panicked || !self.scene_is_finite() {
+            (f64::INFINITY, f64::INFINITY)
+        } else {
+            self.hold(steps, solver)
+        };
+        self.done = true;
+        let displacement = if d.is_finite() { d } else { f64::INFINITY };
+        let speed = if v.is_finite() { v } else { f64::INFINITY };
+        Ok(HoldResult {
+            displacement,
+            speed,
+            success: HoldResult::passes(displacement, speed),
+            solver,
+            at_training_solver: solver == training,
+            seconds,
+        })
+    }
+
+    /// [`GraspEnv::hold_test`]'s simulation: removes the support (unless the hold phase did),
+    /// runs `steps` physics steps at `solver` with the grip of `hold-grip`, and returns the
+    /// object's displacement relative to the palm since the release and its speed at the end
+    /// (infinite when a step panicked).
+    fn hold(&mut self, steps: usize, solver: [usize; 2]) -> (f64, f64) {
+        let grip = self.cfg.hold_grip;
+        let s = self.scene.as_mut().expect("a scene after reset");
         if grip == HoldGrip::LockPose {
             let angles = s.hand.joint_angles(&s.world);
             s.hand.set_joint_position_targets(&mut s.world, &angles);
@@ -1140,7 +1170,7 @@ impl GraspEnv {
                 start
             }
         };
-        let s = self.scene.as_mut().expect("checked above");
+        let s = self.scene.as_mut().expect("a scene after reset");
         // the next reset builds a new world, so these need no restoring
         let p = &mut s.world.integration_parameters;
         p.num_solver_iterations = solver[0];
@@ -1149,35 +1179,18 @@ impl GraspEnv {
             // once a control period, as during the episode
             let targets = (grip == HoldGrip::KeepControl && k % self.cfg.substeps == 0)
                 .then(|| self.velocity_targets(&self.last_action));
-            let s = self.scene.as_mut().expect("checked above");
+            let s = self.scene.as_mut().expect("a scene after reset");
             if let Some(targets) = targets {
                 s.hand.set_joint_velocity_targets(&mut s.world, &targets);
             }
-            // as in `step`: a panic inside the solver is a blow-up, and the hold fails
-            let world = &mut s.world;
-            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| world.step())).is_err() {
+            if !s.step_world() {
                 self.panicked = true;
-                break;
+                return (f64::INFINITY, f64::INFINITY);
             }
         }
-        let s = self.scene.as_ref().expect("checked above");
+        let s = self.scene.as_ref().expect("a scene after reset");
         let (end, vel) = (s.object_in_palm(), s.object_velocity_in_palm());
-        let (d, v) = if self.panicked {
-            (f64::INFINITY, f64::INFINITY)
-        } else {
-            ((end - start).norm(), vel.norm())
-        };
-        let displacement = if d.is_finite() { d } else { f64::INFINITY };
-        let speed = if v.is_finite() { v } else { f64::INFINITY };
-        self.done = true;
-        Ok(HoldResult {
-            displacement,
-            speed,
-            success: HoldResult::passes(displacement, speed),
-            solver,
-            at_training_solver: solver == training,
-            seconds,
-        })
+        ((end - start).norm(), vel.norm())
     }
 
     /// A snapshot of the scene now, world frame (for rendering, recording and export). `None`

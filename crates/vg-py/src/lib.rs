@@ -159,8 +159,7 @@ fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyA
 /// (`tip_contact`) and proximity (`tip_near`), the deepest penetration (`penetration`, m) and,
 /// on the step that ends an episode, its summary (`episode`: Sim, η, ...).
 fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
-    let v = serde_json::to_value(info).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let d = to_py(py, &v)?.cast_into::<PyDict>()?;
+    let d = serialized(py, info)?.cast_into::<PyDict>()?;
     if let Some(r) = d.get_item("reward")? {
         d.set_item("reward_terms", r)?;
         d.del_item("reward")?;
@@ -168,30 +167,29 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
-/// `unit` (policy outputs in `[-1, 1]`) as actions in the environment's units, through the one
-/// scaling training uses ([`EnvConfig::scale_actions`]); `scaled` is scratch of the same length.
-fn scale_into(cfg: &EnvConfig, unit: &[f32], scaled: &mut [f32], action: &mut [f64]) {
-    cfg.scale_actions(unit, scaled);
-    for (a, &s) in action.iter_mut().zip(scaled.iter()) {
-        *a = f64::from(s);
-    }
+/// A serializable value (a step's details, an episode's summary, a hold result) as Python
+/// objects.
+fn serialized<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+    let v = serde_json::to_value(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    to_py(py, &v)
 }
 
-fn unit_action(action: &PyReadonlyArray1<'_, f32>, n: usize) -> PyResult<Vec<f32>> {
-    let a = action
-        .as_slice()
-        .map_err(|e| value_error("action", e))?
-        .to_vec();
+/// `values` as a 2-D array of `cols` columns (row-major, no further copy).
+fn rows<T: numpy::Element>(py: Python<'_>, values: Vec<T>, cols: usize) -> Bound<'_, PyArray2<T>> {
+    let n = values.len() / cols;
+    PyArray1::from_vec(py, values)
+        .reshape([n, cols])
+        .expect("a whole number of rows")
+}
+
+/// The action's values, `n` of them (a NaN among them is the environment's error to raise,
+/// naming the action).
+fn unit_action<'a>(action: &'a PyReadonlyArray1<'_, f32>, n: usize) -> PyResult<&'a [f32]> {
+    let a = action.as_slice().map_err(|e| value_error("action", e))?;
     if a.len() != n {
         return Err(PyValueError::new_err(format!(
             "action: expected {n} values, got {}",
             a.len()
-        )));
-    }
-    if let Some(i) = a.iter().position(|v| v.is_nan()) {
-        return Err(PyValueError::new_err(format!(
-            "action: value {i} ({}) is NaN",
-            vg_env::env::action_name(i)
         )));
     }
     Ok(a)
@@ -205,7 +203,6 @@ type F64<'py> = Bound<'py, PyArray1<f64>>;
 #[pyclass(module = "vgrasp._vgrasp")]
 struct Env {
     env: GraspEnv,
-    scaled: Vec<f32>,
     action: Vec<f64>,
 }
 
@@ -225,7 +222,6 @@ impl Env {
         let env = GraspEnv::new(s.cfg, s.spec, &s.reference).map_err(env_error)?;
         Ok(Env {
             env,
-            scaled: vec![0.0; n],
             action: vec![0.0; n],
         })
     }
@@ -272,7 +268,7 @@ impl Env {
         action: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<(F32<'py>, f64, bool, bool, Bound<'py, PyDict>)> {
         let unit = unit_action(&action, self.action.len())?;
-        scale_into(self.env.config(), &unit, &mut self.scaled, &mut self.action);
+        self.env.config().scale_action(unit, &mut self.action);
         let s = self.env.step(&self.action).map_err(env_error)?;
         let obs = PyArray1::from_slice(py, s.obs);
         let info = info_dict(py, s.info)?;
@@ -289,8 +285,7 @@ impl Env {
             )));
         }
         let h = self.env.hold_test(seconds).map_err(env_error)?;
-        let v = serde_json::to_value(h).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        to_py(py, &v)
+        serialized(py, &h)
     }
 
     /// The simulated and the reference joint angles now, radians (two arrays of 20).
@@ -370,10 +365,7 @@ impl VectorEnv {
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray2<f32>> {
         let od = self.pool.obs_dim();
-        let obs = self.pool.reset(seed).to_vec();
-        PyArray1::from_vec(py, obs)
-            .reshape([self.pool.len(), od])
-            .expect("the pool's observations are num_envs x obs_dim")
+        rows(py, self.pool.reset(seed).to_vec(), od)
     }
 
     /// Steps every environment with `[-1, 1]` actions (`num_envs × act_dim`), the GIL released
@@ -403,26 +395,14 @@ impl VectorEnv {
                 "actions: expected shape ({n}, {ad}), got {shape:?}"
             )));
         }
+        // a NaN is the pool's error to raise, naming the env and the action
         let unit = actions.as_slice().map_err(|e| value_error("actions", e))?;
-        if let Some(k) = unit.iter().position(|v| v.is_nan()) {
-            return Err(PyValueError::new_err(format!(
-                "actions: env {} value {} ({}) is NaN",
-                k / ad,
-                k % ad,
-                vg_env::env::action_name(k % ad)
-            )));
-        }
         self.cfg.scale_actions(unit, &mut self.scaled);
         let (pool, scaled) = (&mut self.pool, &self.scaled);
         py.detach(|| pool.step(scaled)).map_err(env_error)?;
         let p = &self.pool;
-        let mat = |v: &[f32], cols: usize| {
-            PyArray1::from_slice(py, v)
-                .reshape([n, cols])
-                .expect("row-major num_envs x cols")
-        };
-        let obs = mat(&p.obs, od);
-        let final_obs = mat(&p.final_obs, od);
+        let obs = rows(py, p.obs.clone(), od);
+        let final_obs = rows(py, p.final_obs.clone(), od);
         let rewards = PyArray1::from_slice(py, &p.rewards);
         let terminated = PyArray1::from_slice(py, &p.terminated);
         let truncated = PyArray1::from_slice(py, &p.truncated);
@@ -431,18 +411,11 @@ impl VectorEnv {
             .iter()
             .flat_map(|i| i.reward.values().map(|v| v as f32))
             .collect();
-        let tip = |f: fn(&StepInfo) -> [bool; 5]| {
-            let v: Vec<bool> = p.infos.iter().flat_map(f).collect();
-            PyArray1::from_vec(py, v)
-                .reshape([n, 5])
-                .expect("num_envs x 5")
-        };
+        let tip = |f: fn(&StepInfo) -> [bool; 5]| rows(py, p.infos.iter().flat_map(f).collect(), 5);
         let infos = PyDict::new(py);
         infos.set_item(
             "reward_terms",
-            PyArray1::from_vec(py, terms)
-                .reshape([n, vg_env::reward::REWARD_TERM_NAMES.len()])
-                .expect("num_envs x terms"),
+            rows(py, terms, vg_env::reward::REWARD_TERM_NAMES.len()),
         )?;
         infos.set_item("tip_contact", tip(|i| i.tip_contact))?;
         infos.set_item("tip_near", tip(|i| i.tip_near))?;
@@ -451,9 +424,7 @@ impl VectorEnv {
         let mut episodes = Vec::new();
         for (i, info) in p.infos.iter().enumerate() {
             if let Some(e) = &info.episode {
-                let v =
-                    serde_json::to_value(e).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-                episodes.push((i, to_py(py, &v)?));
+                episodes.push((i, serialized(py, e)?));
             }
         }
         infos.set_item("episodes", episodes)?;
@@ -489,20 +460,16 @@ fn rollout<'py>(
     let mut env = GraspEnv::new(s.cfg.clone(), s.spec, &s.reference).map_err(env_error)?;
     let mut out = env.reset(Some(seed)).to_vec();
     let od = env.obs_dim();
-    let mut scaled = vec![0.0f32; ad];
     let mut act = vec![0.0f64; ad];
     for row in unit.chunks(ad) {
-        scale_into(&s.cfg, row, &mut scaled, &mut act);
+        s.cfg.scale_action(row, &mut act);
         let step = env.step(&act).map_err(env_error)?;
         out.extend_from_slice(step.obs);
         if step.terminated || step.truncated {
             break;
         }
     }
-    let rows = out.len() / od;
-    Ok(PyArray1::from_vec(py, out)
-        .reshape([rows, od])
-        .expect("rows x obs_dim"))
+    Ok(rows(py, out, od))
 }
 
 /// The joint names, then the wrist's axes: what each action value drives.
