@@ -117,10 +117,11 @@ fn eval_rejects_bad_policies() {
             reference.to_str().unwrap(),
         ],
     );
-    assert!(
-        err.contains("corrupt.json") || err.contains("pinch.keypoints.json"),
-        "{err}"
-    );
+    // the policy is read first: its error is the one reported
+    assert!(err.contains("corrupt.json"), "{err}");
+    // a good policy with a file that is not a reference motion names that file
+    let err = fails(d, &["eval", "--reference", reference.to_str().unwrap()]);
+    assert!(err.contains("pinch.keypoints.json"), "{err}");
 }
 
 #[test]
@@ -1048,4 +1049,51 @@ fn the_bundled_learned_wrist_settings_train_and_evaluate_with_three_more_actions
             "{ep}"
         );
     }
+}
+
+#[test]
+fn config_show_names_where_each_value_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("mine.toml"),
+        "[ppo]\nlearning-rate = 1e-4\n[env.object]\nkinds = [\"cube\"]\n",
+    )
+    .unwrap();
+    let out = crate::ok_stdout(
+        d,
+        &["config", "show", "--config", "mine.toml", "--steps", "5000"],
+    );
+    let line = |key: &str| {
+        out.lines()
+            .find(|l| l.starts_with(&format!("{key} = ")))
+            .unwrap_or_else(|| panic!("no {key} in {out}"))
+            .to_string()
+    };
+    assert!(line("learning-rate").ends_with("# file mine.toml"), "{out}");
+    assert!(line("kinds").contains("\"cube\""), "{out}");
+    assert!(line("total-timesteps").contains("5000"), "{out}");
+    assert!(line("total-timesteps").ends_with("# flag --steps"), "{out}");
+    // left out of the file's [ppo]: the run default, not vg-ppo's 2048
+    assert!(line("num-steps").starts_with("num-steps = 90 "), "{out}");
+    assert!(line("num-steps").ends_with("# default"), "{out}");
+    // the documented defaults are the bundled file
+    let documented = crate::ok_stdout(d, &["config", "show", "--documented"]);
+    let bundled = std::fs::read_to_string(root().join("assets/config/default.toml")).unwrap();
+    assert_eq!(
+        documented
+            .lines()
+            .skip_while(|l| l.starts_with('#'))
+            .collect::<Vec<_>>(),
+        bundled
+            .lines()
+            .skip_while(|l| l.starts_with('#'))
+            .collect::<Vec<_>>()
+    );
+    // a bad file names itself and the line; --run needs a run folder
+    std::fs::write(d.join("bad.toml"), "seed = 1\n[ppo]\nlerning-rate = 1\n").unwrap();
+    let e = fails(d, &["config", "show", "--config", "bad.toml"]);
+    assert!(e.contains("bad.toml: line 3"), "{e}");
+    let e = fails(d, &["config", "show", "--run", "nowhere"]);
+    assert!(e.contains("nowhere/config.toml"), "{e}");
 }

@@ -2,6 +2,7 @@
 
 mod demo;
 mod export;
+mod install;
 mod learn;
 mod reconstruct;
 mod record;
@@ -34,6 +35,17 @@ pub fn ok(cwd: &Path, args: &[&str]) -> String {
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(out.status.success(), "vgrasp {args:?} failed:\n{err}");
     err
+}
+
+/// Runs `vgrasp` and asserts success, returning stdout.
+pub fn ok_stdout(cwd: &Path, args: &[&str]) -> String {
+    let out = vgrasp(cwd, args);
+    assert!(
+        out.status.success(),
+        "vgrasp {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
 }
 
 /// Runs `vgrasp`, asserts success and parses its stdout as JSON (`--json` commands).

@@ -580,15 +580,14 @@ impl<E: vg_ppo::VecEnv> vg_ppo::VecEnv for TimedEnv<E> {
 }
 
 /// Our end-to-end training throughput over `steps` steps of a fresh run.
-fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRun> {
-    let reference =
-        crate::learn::load_reference(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))?;
-    let spec = crate::learn::hand_spec(&cfg.hand)?;
+fn our_training_sps(cfg: &vg_train::RunConfig, steps: u64) -> Result<TrainRun> {
+    let reference = vg_train::Reference::bundled()?.motion;
+    let spec = vg_train::hand_spec(&cfg.hand)?;
     let mut ppo_cfg = cfg.ppo.clone();
     ppo_cfg.total_timesteps = steps;
     let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, &reference)?;
     let mut env = TimedEnv {
-        inner: crate::learn::PoolEnv::new(pool, &cfg.env),
+        inner: vg_train::PoolEnv::new(pool, &cfg.env),
         step_seconds: 0.0,
     };
     let mut ppo = vg_ppo::Ppo::new(ppo_cfg, vg_ppo::EnvDims::of(&env), cfg.seed)?;
@@ -613,11 +612,11 @@ fn our_training_sps(cfg: &crate::learn::RunConfig, steps: u64) -> Result<TrainRu
 
 /// Runs `vgrasp bench train`.
 pub fn run_train(args: &TrainBenchArgs) -> Result<()> {
-    let path = args
-        .config
-        .clone()
-        .unwrap_or_else(|| crate::learn::asset("assets/policy/sphere.config.toml"));
-    let mut cfg: crate::learn::RunConfig = crate::fsutil::read_toml(&path)?;
+    // default: the bundled policy's settings
+    let mut cfg: vg_train::RunConfig = match &args.config {
+        Some(path) => vg_train::RunConfig::read(path)?,
+        None => vg_train::bundled::policy_config()?,
+    };
     if let Some(a) = args.agents {
         anyhow::ensure!(a > 0, "--agents must be at least 1");
         cfg.agents = a;

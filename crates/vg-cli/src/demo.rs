@@ -7,9 +7,10 @@ use anyhow::{Context, Result};
 use clap::Args;
 use vg_env::ObjectKind;
 
-use crate::episode::load_policy;
-use crate::learn::{EvalCase, asset, evaluate, load_reference};
+use crate::learn::{asset, load_reference};
 use crate::render::{RenderOptions, Renderer, View, render_gif, render_png};
+use vg_train::load_policy;
+use vg_train::{EvalCase, evaluate};
 
 /// Arguments of `vgrasp demo`.
 #[derive(Debug, Args)]
@@ -29,6 +30,10 @@ pub struct DemoArgs {
     pub lambda: f64,
 }
 
+/// The bundled input: a synthetic sphere grasp as keypoints (assets/README.md).
+const BUNDLED_INPUT: &str = "assets/motions/sphere.keypoints.json";
+const BUNDLED_KEYPOINTS: &[u8] = include_bytes!("../../../assets/motions/sphere.keypoints.json");
+
 /// Runs `vgrasp demo`.
 #[allow(clippy::print_stdout)]
 pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
@@ -41,10 +46,25 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
     let s = |p: PathBuf| p.display().to_string();
 
     // 1. reconstruct
-    let input = args
-        .input
-        .clone()
-        .unwrap_or_else(|| asset("assets/motions/sphere.keypoints.json"));
+    // the bundled keypoints: the checkout's file, or (an installed binary) the copy compiled in
+    let bundled = asset(BUNDLED_INPUT);
+    let _staged;
+    let input = match &args.input {
+        Some(p) => p.clone(),
+        None if bundled.is_file() => bundled,
+        None => {
+            let f = tempfile::Builder::new()
+                .prefix("vgrasp-sphere.")
+                .suffix(".keypoints.json")
+                .tempfile()
+                .context("cannot stage the bundled keypoints")?;
+            std::fs::write(f.path(), BUNDLED_KEYPOINTS)
+                .context("cannot stage the bundled keypoints")?;
+            let path = f.path().to_path_buf();
+            _staged = f;
+            path
+        }
+    };
     println!("1/4 reconstructing {}", input.display());
     let rec = crate::reconstruct::parse_args([
         "reconstruct".to_string(),

@@ -10,9 +10,10 @@ use clap::Args;
 use serde::Serialize;
 use vg_env::ObjectKind;
 
-use crate::episode::{Driver, LoadedPolicy, load_policy};
-use crate::learn::{EvalCase, EvalSummary, TrainArgs, asset, evaluate, plot_curves, train};
+use crate::learn::{SettingsArgs, TrainArgs, plot_curves, train};
 use crate::plot::{Curve, PALETTE, Panel, plot_panels};
+use vg_train::{Driver, LoadedPolicy, load_policy};
+use vg_train::{EvalCase, EvalSummary, evaluate};
 
 /// Arguments of `vgrasp experiment paper`.
 #[derive(Debug, Args)]
@@ -116,7 +117,7 @@ pub(crate) struct AcrossSeeds {
 impl AcrossSeeds {
     fn of(runs: Vec<String>, s: &[EvalSummary]) -> Self {
         let pair = |v: &[f64]| {
-            let (m, sd) = crate::learn::mean_std(v);
+            let (m, sd) = vg_train::util::mean_std(v);
             [m, sd]
         };
         let ms = |f: &dyn Fn(&EvalSummary) -> f64| pair(&s.iter().map(f).collect::<Vec<_>>());
@@ -164,6 +165,8 @@ struct Report {
     observes_object: bool,
     /// The `ours` policy drives the wrist (`[env.wrist] mode = "learned"`).
     learned_wrist: bool,
+    /// The observation set of `ours` (`[env] observation`).
+    observation: vg_env::ObservationSet,
     /// What `ours` was trained on: its objects, λ range and placement noise (m).
     trained_on: (Vec<vg_env::ObjectKind>, [f64; 2], f64),
     train_seconds: Vec<(String, f64)>,
@@ -189,10 +192,8 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
-    let config = args
-        .config
-        .clone()
-        .unwrap_or_else(|| asset(crate::learn::DEFAULT_CONFIG));
+    // unset: the bundled settings
+    let config = args.config.clone();
     let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
     let mut train_seconds = Vec::new();
     let mut train_mode = |name: &str, seed: u64| -> Result<PathBuf> {
@@ -213,15 +214,14 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         train(
             &TrainArgs {
                 reference: args.reference.clone(),
-                object: None,
-                lambda_range: None,
-                hand: None,
-                mode: Some(mode.to_string()),
-                action_mode: Some(action.to_string()),
-                agents: None,
-                steps: args.steps,
-                seed: Some(seed),
-                config: Some(config.clone()),
+                settings: SettingsArgs {
+                    config: config.clone(),
+                    mode: Some(mode.to_string()),
+                    action_mode: Some(action.to_string()),
+                    steps: args.steps,
+                    seed: Some(seed),
+                    ..SettingsArgs::default()
+                },
                 out: out.clone(),
                 resume: false,
                 record: None,
@@ -273,21 +273,19 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         seed_policies.push((format!("seed {s}"), load_policy(Some(dir), None)?));
     }
     // the policy's own reference (a reused run's copy), or --reference, which must be it
-    let chosen = ours.reference(args.reference.as_deref(), false)?;
-    let ref_path = chosen.reference.path.clone();
-    let reference_sha256 = chosen.reference.sha256.clone();
-    let reference = chosen.reference.motion;
+    let chosen = ours.reference(args.reference.as_deref(), false)?.reference;
     // every seed's policy must have learnt from the same reference
     for (_, lp) in &seed_policies {
-        lp.reference(Some(&ref_path), false)?;
+        lp.ensure_trained_on(&chosen)?;
     }
+    let reference = &chosen.motion;
 
     let eval_jittered =
         |lp: &LoadedPolicy, label: &str, kind, lambda, hand: &str, jitter, episodes| {
             let case = EvalCase {
                 env: &lp.config.env,
                 hand,
-                reference: &reference,
+                reference,
                 kind,
                 lambda,
                 jitter,
@@ -308,11 +306,11 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         Ok::<_, anyhow::Error>((noisy, exact))
     };
     let baseline = |kind, lambda, hand: &str| {
-        let env = crate::learn::baseline_env(&ours.config.env);
+        let env = vg_train::baseline_env(&ours.config.env);
         let case = EvalCase {
             env: &env,
             hand,
-            reference: &reference,
+            reference,
             kind,
             lambda,
             jitter: args.jitter,
@@ -373,7 +371,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         };
         let lp = load_policy(Some(dir), None)?;
         // every mode must have learnt from the same reference
-        lp.reference(Some(&ref_path), false)?;
+        lp.ensure_trained_on(&chosen)?;
         let s = eval_with(&lp, &lp.path.display().to_string(), sphere, 0.75, "normal")?;
         let target = (mode == "ours").then_some((0.86, 0.015));
         let b = baseline(sphere, 0.75, "normal")?;
@@ -448,14 +446,15 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
             .chain(std::env::args().skip(1))
             .collect::<Vec<_>>()
             .join(" "),
-        reference: crate::fsutil::relative_to_cwd(&ref_path),
-        reference_sha256,
+        reference: crate::fsutil::relative_to_cwd(&chosen.path),
+        reference_sha256: chosen.sha256.clone(),
         policy: ours_label,
         steps_per_run: args.steps,
         jitter: args.jitter,
         observes_object: ours.config.env.observe_object
             || ours.config.env.wrist.mode == vg_env::WristMode::Learned,
         learned_wrist: ours.config.env.wrist.mode == vg_env::WristMode::Learned,
+        observation: ours.config.env.observation,
         trained_on: (
             ours.config.env.object.kinds.clone(),
             ours.config.env.object.lambda_range,
@@ -609,7 +608,7 @@ fn markdown(r: &Report, seconds: f64) -> String {
         r.command,
         seconds,
         r.reference,
-        crate::provenance::short(&r.reference_sha256),
+        vg_train::reference::short(&r.reference_sha256),
         r.policy,
         r.steps_per_run.map_or(String::new(), |s| format!(
             " ({s} env steps a training run)"
@@ -626,6 +625,12 @@ fn markdown(r: &Report, seconds: f64) -> String {
             (false, false) => "the policy does not observe the offset",
         }
     );
+    if r.observation == vg_env::ObservationSet::Tips {
+        let _ = write!(
+            o,
+            "The policy called ours observes the `tips` set (not the paper's): Eq. 4's 199 values and, per fingertip, the vector to the object's nearest surface point and its contact, and the tracking error `q_ref[t+1] - q`.\n\n"
+        );
+    }
     let (kinds, range, noise) = &r.trained_on;
     let trained = format!(
         "{} at λ {}-{}{}",

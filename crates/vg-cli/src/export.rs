@@ -37,9 +37,10 @@ use vg_filter::bvh::write_bvh;
 use vg_filter::{FINGERS, Motion, NUM_JOINTS};
 use vg_hand::{HandSpec, Kinematics, LINK_NAMES, NUM_LINKS};
 
-use crate::episode::load_policy;
 use crate::fsutil::Staged;
-use crate::learn::{EvalCase, evaluate, hand_spec, load_reference};
+use crate::learn::load_reference;
+use vg_train::load_policy;
+use vg_train::{EvalCase, evaluate, hand_spec};
 
 /// Arguments of `vgrasp export`.
 #[derive(Debug, Args)]
@@ -52,28 +53,9 @@ pub struct ExportArgs {
     /// With --run or --policy: play the policy on a --reference other than its own.
     #[arg(long)]
     pub allow_other_reference: bool,
-    /// A run folder (its policy.json and config.toml): export one episode of its policy.
-    #[arg(long, conflicts_with = "policy")]
-    pub run: Option<PathBuf>,
-    /// A policy file: export one episode of it.
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
-    /// Object of the episode: sphere, cube or cylinder.
-    #[arg(long, default_value = "sphere")]
-    pub object: String,
-    /// Size factor λ of the episode's object.
-    #[arg(long, default_value_t = 0.75)]
-    pub lambda: f64,
-    /// Hand: normal, long, short, irregular, or a spec TOML (default: the policy's, or normal).
-    #[arg(long)]
-    pub hand: Option<String>,
-    /// Seed of the episode.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Object placement noise of the episode, m, as in `vgrasp eval` (with the same settings
-    /// and seed, the episode is the one `vgrasp eval --episodes 1` evaluates).
-    #[arg(long, default_value_t = 0.005)]
-    pub jitter: f64,
+    /// The policy (with --run or --policy: export one episode of it) and the episode.
+    #[command(flatten)]
+    pub episode: crate::learn::EpisodeArgs,
     /// Output: `.bvh` (skeleton animation) or `.glb` (binary glTF 2.0).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -204,8 +186,8 @@ fn env_palm(spec: &HandSpec, reference: &Motion) -> Result<Isometry3<f64>> {
 }
 
 fn source(args: &ExportArgs) -> Result<Source> {
-    if args.run.is_none() && args.policy.is_none() {
-        let spec = hand_spec(args.hand.as_deref().unwrap_or("normal"))?;
+    if args.episode.run.is_none() && args.episode.policy.is_none() {
+        let spec = hand_spec(args.episode.hand.as_deref().unwrap_or("normal"))?;
         let Some(path) = &args.reference else {
             bail!(
                 "nothing to export: give --reference REF.json (a motion), or --run DIR or --policy FILE (one episode)"
@@ -225,13 +207,17 @@ fn source(args: &ExportArgs) -> Result<Source> {
             spec,
         });
     }
-    let loaded = load_policy(args.run.as_deref(), args.policy.as_deref())?;
+    let loaded = load_policy(args.episode.run.as_deref(), args.episode.policy.as_deref())?;
     let cfg = &loaded.config;
     let chosen = loaded.reference(args.reference.as_deref(), args.allow_other_reference)?;
     let reference = chosen.reference.motion;
-    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
+    let hand = args
+        .episode
+        .hand
+        .clone()
+        .unwrap_or_else(|| cfg.hand.clone());
     let spec = hand_spec(&hand)?;
-    let kind: ObjectKind = args.object.parse()?;
+    let kind: ObjectKind = args.episode.object.parse()?;
     let driver = loaded.driver();
     // the episode `vgrasp eval --episodes 1` runs with the same settings
     let case = EvalCase {
@@ -239,10 +225,10 @@ fn source(args: &ExportArgs) -> Result<Source> {
         hand: &hand,
         reference: &reference,
         kind,
-        lambda: args.lambda,
-        jitter: args.jitter,
+        lambda: args.episode.lambda,
+        jitter: args.episode.jitter,
         episodes: 1,
-        seed: args.seed,
+        seed: args.episode.seed,
     };
     let label = loaded.path.display().to_string();
     let (_, runs) = evaluate(&case, &driver, &label, true)?;
@@ -259,8 +245,8 @@ fn source(args: &ExportArgs) -> Result<Source> {
             "policy {}, {} λ {}, seed {}: {} frames at {hz} Hz, Sim {:.2} %",
             loaded.path.display(),
             kind.name(),
-            args.lambda,
-            args.seed,
+            args.episode.lambda,
+            args.episode.seed,
             motion.len(),
             100.0 * run.info.sim
         ),

@@ -1,10 +1,9 @@
-//! File helpers: atomic writes and hashing.
+//! File helpers: atomic writes (and, re-exported, hashing and settings files).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use sha2::{Digest, Sha256};
 
 /// A file written under a temporary name beside its destination, renamed into place on
 /// [`Staged::commit`], removed if dropped uncommitted: no reader ever sees half a file.
@@ -89,46 +88,8 @@ pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
     Staged::with_bytes(dest, bytes)?.commit().map(|_| ())
 }
 
-/// Reads a TOML settings file; a syntax error or an unknown field names the file and the line.
-pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    toml::from_str::<T>(&text).map_err(|e| {
-        let line = e
-            .span()
-            .map_or(1, |s| vg_filter::error::line_of(&text, s.start));
-        anyhow::anyhow!("{}: line {line}: {}", path.display(), e.message())
-    })
-}
-
-/// SHA-256 of a file, hex.
-pub fn sha256_file(path: &Path) -> Result<String> {
-    let mut f =
-        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let mut h = Sha256::new();
-    std::io::copy(&mut f, &mut h).with_context(|| format!("{}: cannot read", path.display()))?;
-    Ok(hex(&h.finalize()))
-}
-
-/// Lower-case hex sha256 of `bytes`.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
-fn hex(digest: &[u8]) -> String {
-    digest.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-/// `p` relative to the current folder when it lies inside it (what reports and files record,
-/// so that they stay machine-neutral), else `p` as it is.
-pub fn relative_to_cwd(p: &Path) -> String {
-    let cwd = std::env::current_dir().ok();
-    let p = cwd
-        .as_deref()
-        .and_then(|c| p.strip_prefix(c).ok())
-        .unwrap_or(p);
-    p.display().to_string()
-}
+// hashing and settings files are the training library's; the binary's own calls go through here
+pub use vg_train::util::{read_toml, relative_to_cwd, sha256_file};
 
 #[cfg(test)]
 mod tests {

@@ -1,143 +1,23 @@
-//! `vgrasp train` and `vgrasp eval`: vg-env's pool adapted to vg-ppo's `VecEnv`.
+//! `vgrasp train` and `vgrasp eval`: the training library's [`Trainer`] and [`evaluate`] behind
+//! the command line, with `metrics.csv`, a progress bar, Ctrl-C and the printed tables.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use serde::{Deserialize, Serialize};
-use vg_env::reward::REWARD_TERM_NAMES;
-use vg_env::{EnvConfig, EnvPool, EpisodeInfo, GraspEnv, ObjectKind, RewardMode};
+use vg_env::{ObjectKind, RewardMode};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
-use vg_hand::{HandSpec, Morphology};
-use vg_ppo::{EnvDims, Ppo, PpoConfig, StepBatch, VecEnv};
+use vg_train::reference::{HAND_FILE, REFERENCE_FILE, Reference, short};
+use vg_train::{
+    BASELINE_LABEL, EvalCase, EvalSummary, MetricsSink, Progress, RunConfig, StopToken, Trainer,
+    baseline_env, eta_cell, evaluate, hand_spec,
+};
 
-use crate::fsutil::{read_toml, write_atomic};
-
-/// The bundled reference motion (made by `vgrasp reconstruct`, see assets/README.md).
-pub const DEFAULT_REFERENCE: &str = "assets/reference/sphere.json";
-
-/// The bundled default training settings.
-pub const DEFAULT_CONFIG: &str = "assets/config/default.toml";
-
-/// One training run's settings (`--config`, written to `config.toml` in the run folder).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
-pub struct RunConfig {
-    /// Root seed. Default 1.
-    pub seed: u64,
-    /// Number of parallel environments. Default 64.
-    pub agents: usize,
-    /// Worker threads of the env pool (0: all cores). Default 0.
-    pub threads: usize,
-    /// Hand morphology: normal, long, short, irregular. Default normal.
-    pub hand: String,
-    /// The environment.
-    pub env: EnvConfig,
-    /// The learner.
-    pub ppo: PpoConfig,
-    /// The target check during training.
-    pub target: TargetConfig,
-}
-
-/// The target check during training (`[target]` in a run config): every `every` PPO iterations
-/// the deterministic policy plays one episode of `object` at `lambda` with no placement noise
-/// (the paper's evaluation), and metrics.csv gets `target/sim`, `target/eta` and `target/met`
-/// (not a number between checks). The first check that meets both thresholds gives the time to
-/// target, printed at the end of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
-pub struct TargetConfig {
-    /// PPO iterations between checks (the last iteration is always checked); 0 turns the check
-    /// off. Default 5.
-    pub every: u64,
-    /// Object. Default `sphere`.
-    pub object: ObjectKind,
-    /// Size factor. Default 0.75.
-    pub lambda: f64,
-    /// Sim to reach, a fraction. Default 0.86 (the sphere target).
-    pub sim: f64,
-    /// η to stay at or below, a fraction. Default 0.015 (the sphere target).
-    pub eta: f64,
-    /// sha256 of the reference motion these thresholds are set for: training on another
-    /// reference checks no target (and says so). Unset: the thresholds apply to any reference.
-    /// The bundled settings set it to the bundled sphere grasp's.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference_sha256: Option<String>,
-}
-
-impl Default for TargetConfig {
-    fn default() -> Self {
-        TargetConfig {
-            every: 5,
-            object: ObjectKind::Sphere,
-            lambda: 0.75,
-            sim: 0.86,
-            eta: 0.015,
-            reference_sha256: None,
-        }
-    }
-}
-
-impl TargetConfig {
-    /// Checks the fields, naming the first bad one.
-    pub fn validate(&self) -> Result<()> {
-        if !(self.lambda.is_finite() && self.lambda > 0.0) {
-            bail!("target.lambda: must be > 0, got {}", self.lambda);
-        }
-        if !(0.0..=1.0).contains(&self.sim) {
-            bail!("target.sim: must be a fraction in [0, 1], got {}", self.sim);
-        }
-        if !(self.eta.is_finite() && self.eta >= 0.0) {
-            bail!("target.eta: must be >= 0, got {}", self.eta);
-        }
-        Ok(())
-    }
-
-    /// Whether these thresholds are set for the reference with digest `sha256`.
-    pub fn applies_to(&self, sha256: &str) -> bool {
-        self.reference_sha256.as_deref().is_none_or(|d| d == sha256)
-    }
-
-    /// `Sim ≥ sim` and `η ≤ eta`; never met without a grasp (`eta` is `None` when the five
-    /// tips were never all in contact).
-    pub fn met(&self, sim: f64, eta: Option<f64>) -> bool {
-        sim >= self.sim && eta.is_some_and(|e| e <= self.eta)
-    }
-
-    /// One line naming the case and the thresholds.
-    pub fn describe(&self) -> String {
-        // percentages rounded past float noise (0.07 prints 7, not 7.000000000000001)
-        let pct = |v: f64| (v * 1e8).round() / 1e6;
-        format!(
-            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%",
-            self.object.name(),
-            self.lambda,
-            pct(self.sim),
-            pct(self.eta)
-        )
-    }
-}
-
-impl Default for RunConfig {
-    fn default() -> Self {
-        RunConfig {
-            seed: 1,
-            agents: 64,
-            threads: 0,
-            hand: "normal".into(),
-            env: EnvConfig::default(),
-            ppo: PpoConfig {
-                num_steps: 90,
-                total_timesteps: 1_000_000,
-                ..PpoConfig::default()
-            },
-            target: TargetConfig::default(),
-        }
-    }
-}
+use crate::fsutil::write_atomic;
 
 /// Finds the repository's assets from the binary's location or the current folder.
 pub fn asset(rel: &str) -> PathBuf {
@@ -154,101 +34,20 @@ pub fn asset(rel: &str) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(rel))
 }
 
-pub fn hand_spec(name: &str) -> Result<HandSpec> {
-    if name.ends_with(".toml") {
-        return HandSpec::from_toml_file(name).map_err(|e| anyhow::anyhow!("{name}: {e}"));
-    }
-    Ok(name
-        .parse::<Morphology>()
-        .map_err(|e| anyhow::anyhow!("--hand: {e}"))?
-        .spec())
-}
-
 /// Reads a reference motion file (`vgrasp reconstruct`'s output).
 pub fn load_reference(path: &Path) -> Result<Motion> {
     let r = ReferenceFile::read(path)?;
     Ok(r.motion(path)?)
 }
 
-/// vg-env's pool as a vg-ppo environment: actions in [-1, 1] scale as
-/// [`vg_env::EnvConfig::scale_actions`] says (the scaling evaluation uses too).
-pub struct PoolEnv {
-    pool: EnvPool,
-    env: EnvConfig,
-    actions: Vec<f32>,
-    names: Vec<String>,
-    /// Episodes finished since the last drain.
-    pub finished: Vec<EpisodeInfo>,
-}
-
-impl PoolEnv {
-    /// Wraps a pool of environments with the settings `env`.
-    pub fn new(pool: EnvPool, env: &EnvConfig) -> Self {
-        let n = pool.len() * pool.act_dim();
-        PoolEnv {
-            pool,
-            env: env.clone(),
-            actions: vec![0.0; n],
-            names: REWARD_TERM_NAMES
-                .iter()
-                .map(|t| format!("reward/{t}"))
-                .collect(),
-            finished: Vec::new(),
-        }
-    }
-}
-
-impl VecEnv for PoolEnv {
-    fn num_envs(&self) -> usize {
-        self.pool.len()
-    }
-    fn obs_dim(&self) -> usize {
-        self.pool.obs_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.pool.act_dim()
-    }
-    fn scalar_names(&self) -> &[String] {
-        &self.names
-    }
-    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), vg_ppo::EnvError> {
-        obs.copy_from_slice(self.pool.reset(seed));
-        Ok(())
-    }
-    fn step(&mut self, actions: &[f32], out: &mut StepBatch) -> Result<(), vg_ppo::EnvError> {
-        self.env.scale_actions(actions, &mut self.actions);
-        self.pool.step(&self.actions)?;
-        out.obs.copy_from_slice(&self.pool.obs);
-        out.final_obs.copy_from_slice(&self.pool.final_obs);
-        out.rewards.copy_from_slice(&self.pool.rewards);
-        out.terminated.copy_from_slice(&self.pool.terminated);
-        out.truncated.copy_from_slice(&self.pool.truncated);
-        out.episodes.clear();
-        out.scalars.iter_mut().for_each(|s| *s = 0.0);
-        let n = self.pool.len() as f64;
-        for (i, info) in self.pool.infos.iter().enumerate() {
-            for (s, v) in out.scalars.iter_mut().zip(info.reward.values()) {
-                *s += v / n;
-            }
-            if let Some(ep) = info.episode {
-                out.episodes.push(vg_ppo::EpisodeInfo {
-                    env: i,
-                    episode_return: ep.episode_return,
-                    length: ep.length as u64,
-                });
-                self.finished.push(ep);
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Arguments of `vgrasp train`.
-#[derive(Debug, Args)]
-pub struct TrainArgs {
-    /// Reference motion (default: the bundled sphere grasp).
+/// The run settings and the options that override single keys of them: shared by `train`,
+/// `learn` and `config show`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct SettingsArgs {
+    /// Settings file (TOML: seed, agents, hand, `[env]`, `[ppo]`, `[target]`; a key it leaves
+    /// out keeps the bundled default, assets/config/default.toml).
     #[arg(long)]
-    pub reference: Option<PathBuf>,
+    pub config: Option<PathBuf>,
     /// Object: sphere, cube or cylinder; several, comma-separated, are sampled uniformly at
     /// each reset.
     #[arg(long, value_delimiter = ',')]
@@ -275,10 +74,92 @@ pub struct TrainArgs {
     /// Root seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Settings file (TOML: seed, agents, hand, `[env]`, `[ppo]`; default: the bundled
-    /// assets/config/default.toml).
+}
+
+impl SettingsArgs {
+    /// Whether any option but `--steps` is given (a resumed run takes only that one).
+    pub fn any_but_steps(&self) -> bool {
+        let SettingsArgs {
+            config,
+            object,
+            lambda_range,
+            hand,
+            mode,
+            action_mode,
+            agents,
+            steps: _,
+            seed,
+        } = self;
+        config.is_some()
+            || object.is_some()
+            || lambda_range.is_some()
+            || hand.is_some()
+            || mode.is_some()
+            || action_mode.is_some()
+            || agents.is_some()
+            || seed.is_some()
+    }
+
+    /// The settings these options give, and the keys (dotted) each option set.
+    pub fn resolve(&self) -> Result<(RunConfig, Vec<(&'static str, &'static str)>)> {
+        let mut cfg = match &self.config {
+            Some(path) => RunConfig::read(path)?,
+            None => vg_train::bundled::config()?,
+        };
+        let mut set = Vec::new();
+        if let Some(o) = &self.object {
+            cfg.env.object.kinds = o
+                .iter()
+                .map(|k| k.parse::<ObjectKind>())
+                .collect::<Result<_, _>>()?;
+            set.push(("env.object.kinds", "--object"));
+        }
+        if let Some(r) = &self.lambda_range {
+            cfg.env.object.lambda_range = [r[0], r[1]];
+            set.push(("env.object.lambda-range", "--lambda-range"));
+        }
+        if let Some(h) = &self.hand {
+            cfg.hand = h.clone();
+            set.push(("hand", "--hand"));
+        }
+        if let Some(m) = &self.mode {
+            cfg.env.reward.mode = m.parse::<RewardMode>()?;
+            set.push(("env.reward.mode", "--mode"));
+        }
+        if let Some(m) = &self.action_mode {
+            cfg.env.action_mode = match m.as_str() {
+                "residual" => vg_env::ActionMode::Residual,
+                "velocity" => vg_env::ActionMode::Velocity,
+                other => bail!("--action-mode: expected residual or velocity, got {other:?}"),
+            };
+            set.push(("env.action-mode", "--action-mode"));
+        }
+        if let Some(a) = self.agents {
+            cfg.agents = a;
+            set.push(("agents", "--agents"));
+        }
+        if let Some(s) = self.steps {
+            cfg.ppo.total_timesteps = s;
+            set.push(("ppo.total-timesteps", "--steps"));
+        }
+        if let Some(s) = self.seed {
+            cfg.seed = s;
+            set.push(("seed", "--seed"));
+        }
+        cfg.validate()?;
+        Ok((cfg, set))
+    }
+}
+
+/// Arguments of `vgrasp train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Reference motion (default: the bundled sphere grasp).
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub reference: Option<PathBuf>,
+    /// The settings.
+    #[command(flatten)]
+    pub settings: SettingsArgs,
     /// Run folder.
     #[arg(long, default_value = "runs/default")]
     pub out: PathBuf,
@@ -292,69 +173,171 @@ pub struct TrainArgs {
     pub record: Option<PathBuf>,
 }
 
-fn resolve(args: &TrainArgs) -> Result<RunConfig> {
-    let path = args.config.clone().unwrap_or_else(|| asset(DEFAULT_CONFIG));
-    let mut cfg = read_toml::<RunConfig>(&path)?;
-    if let Some(o) = &args.object {
-        cfg.env.object.kinds = o
-            .iter()
-            .map(|k| k.parse::<ObjectKind>())
-            .collect::<Result<_, _>>()?;
-    }
-    if let Some(r) = &args.lambda_range {
-        cfg.env.object.lambda_range = [r[0], r[1]];
-    }
-    if let Some(h) = &args.hand {
-        cfg.hand = h.clone();
-    }
-    if let Some(m) = &args.mode {
-        cfg.env.reward.mode = m.parse::<RewardMode>()?;
-    }
-    if let Some(m) = &args.action_mode {
-        cfg.env.action_mode = match m.as_str() {
-            "residual" => vg_env::ActionMode::Residual,
-            "velocity" => vg_env::ActionMode::Velocity,
-            other => bail!("--action-mode: expected residual or velocity, got {other:?}"),
+/// Arguments of `vgrasp config show`.
+#[derive(Debug, Args)]
+pub struct ConfigShowArgs {
+    /// Show a run's settings (its config.toml) instead of what a new run would use.
+    #[arg(long, conflicts_with_all = ["config", "object", "lambda_range", "hand", "mode", "action_mode", "agents", "steps", "seed"])]
+    pub run: Option<PathBuf>,
+    /// The settings a new run would use.
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    /// Print the settings file with every key's documentation instead (what
+    /// assets/config/default.toml holds for the defaults).
+    #[arg(long)]
+    pub documented: bool,
+}
+
+/// Runs `vgrasp config show`: the resolved settings as TOML, each key with where its value
+/// came from (`default`, the file, or the option).
+pub fn config_show(args: &ConfigShowArgs) -> Result<()> {
+    let (cfg, flags, file) = match &args.run {
+        Some(run) => {
+            let (cfg, path) = vg_train::policy::run_settings(run)?;
+            (cfg, Vec::new(), Some(path))
+        }
+        None => {
+            let (cfg, flags) = args.settings.resolve()?;
+            (cfg, flags, args.settings.config.clone())
+        }
+    };
+    let text = if args.documented {
+        cfg.documented_toml(&format!(
+            "The run settings{}, with every key's documentation.",
+            file.as_ref()
+                .map_or(String::new(), |f| format!(" of {}", f.display()))
+        ))?
+    } else {
+        let given: Option<toml::Table> = match &file {
+            Some(f) => Some(crate::fsutil::read_toml(f)?),
+            None => None,
         };
+        let mut given_keys = Vec::new();
+        if let Some(t) = &given {
+            vg_train::util::leaf_keys(t, "", &mut given_keys);
+        }
+        let source = |key: &str| -> String {
+            if let Some((_, flag)) = flags.iter().find(|(k, _)| *k == key) {
+                format!("flag {flag}")
+            } else if given_keys.iter().any(|k| k == key) {
+                file.as_ref()
+                    .map_or(String::new(), |f| format!("file {}", f.display()))
+            } else {
+                "default".into()
+            }
+        };
+        let mut out = String::new();
+        show_table(&mut out, &toml::Table::try_from(&cfg)?, "", &source);
+        out
+    };
+    #[allow(clippy::print_stdout)]
+    {
+        print!("{text}");
     }
-    if let Some(a) = args.agents {
-        cfg.agents = a;
-    }
-    if let Some(s) = args.steps {
-        cfg.ppo.total_timesteps = s;
-    }
-    if let Some(s) = args.seed {
-        cfg.seed = s;
-    }
-    cfg.env.validate()?;
-    cfg.ppo
-        .validate()
-        .map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
-    cfg.target.validate()?;
-    if cfg.agents == 0 {
-        bail!("agents: must be at least 1");
-    }
-    Ok(cfg)
+    Ok(())
 }
 
-fn mean(v: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n == 0 { f64::NAN } else { s / n as f64 }
+/// `t`'s keys with their source as a trailing comment, scalars before sub-tables.
+fn show_table(out: &mut String, t: &toml::Table, at: &str, source: &dyn Fn(&str) -> String) {
+    let dotted = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    for (k, v) in t {
+        if !v.is_table() {
+            let line = format!("{k} = {v}");
+            out.push_str(&format!("{line:<48} # {}\n", source(&dotted(k))));
+        }
+    }
+    for (k, v) in t {
+        if let toml::Value::Table(sub) = v {
+            out.push_str(&format!("\n[{}]\n", dotted(k)));
+            show_table(out, sub, &dotted(k), source);
+        }
+    }
 }
 
-/// Set by Ctrl-C: the training loop saves a checkpoint and stops after the current update.
-static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// The token Ctrl-C stops: the run under way saves its checkpoint and stops after the current
+/// update; a second Ctrl-C ends the process at once.
+static STOP: Mutex<Option<StopToken>> = Mutex::new(None);
 
-fn install_ctrl_c() {
+/// A fresh token for a new run, wired to Ctrl-C.
+fn ctrl_c_token() -> StopToken {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // A second handler cannot be installed; then Ctrl-C keeps its default (stop at once).
         let _ = ctrlc::set_handler(|| {
-            if INTERRUPTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            let token = STOP.lock().ok().and_then(|t| t.clone());
+            if token.is_none_or(|t| t.stop()) {
                 std::process::exit(130);
             }
         });
     });
+    let token = StopToken::new();
+    *STOP.lock().expect("the Ctrl-C token") = Some(token.clone());
+    token
+}
+
+/// A training run stopped by Ctrl-C: `vgrasp` exits with status 130 and this message.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// `metrics.csv` (one row per iteration, by cleanrl's names) and the progress bar.
+struct CliSink {
+    csv: std::fs::File,
+    header: Option<Vec<String>>,
+    bar: indicatif::ProgressBar,
+}
+
+impl MetricsSink for CliSink {
+    fn record(&mut self, p: &Progress<'_>) -> Result<()> {
+        let m = p.metrics;
+        let columns = match &self.header {
+            Some(h) => h,
+            None => {
+                let names: Vec<String> = m.iter().map(|(k, _)| k.to_string()).collect();
+                writeln!(self.csv, "{}", names.join(","))?;
+                self.header.insert(names)
+            }
+        };
+        let vals: Vec<String> = columns
+            .iter()
+            .map(|c| format!("{}", m.get(c).unwrap_or(f64::NAN)))
+            .collect();
+        writeln!(self.csv, "{}", vals.join(","))?;
+        self.csv.flush()?;
+        self.bar.set_position(p.global_step);
+        let target_msg = p.last_check.map_or(String::new(), |c| {
+            format!(
+                " | target Sim {:.1}% eta {}{}",
+                100.0 * c.sim,
+                c.eta.map_or("– (no grasp)".to_string(), |e| format!(
+                    "{:.2}%",
+                    100.0 * e
+                )),
+                if p.first_met.is_some() { " (met)" } else { "" }
+            )
+        });
+        self.bar.set_message(format!(
+            "SPS {:.0} return {:.2} Sim {:.1}% eta {:.1}%{target_msg}",
+            m.get("charts/SPS").unwrap_or(f64::NAN),
+            m.get("charts/episodic_return").unwrap_or(f64::NAN),
+            100.0 * m.get("eval/sim").unwrap_or(f64::NAN),
+            100.0 * m.get("eval/eta").unwrap_or(f64::NAN)
+        ));
+        Ok(())
+    }
 }
 
 /// The metrics one `metrics.csv` row holds, by cleanrl's names.
@@ -429,19 +412,13 @@ pub fn plot_curves(runs: &[(String, PathBuf)], title: &str, out: &Path) -> Resul
 
 /// Runs `vgrasp train`.
 pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
+    let start = Instant::now();
     let ckpt_path = args.out.join("checkpoint.json");
     if let Some(p) = &args.record {
         crate::record::check_output(p)?;
     }
     let cfg = if args.resume {
-        let given = args.config.is_some()
-            || args.object.is_some()
-            || args.lambda_range.is_some()
-            || args.hand.is_some()
-            || args.mode.is_some()
-            || args.action_mode.is_some()
-            || args.agents.is_some()
-            || args.seed.is_some();
+        let given = args.settings.any_but_steps();
         if given {
             bail!(
                 "--resume continues {} with its own config.toml: drop the other settings options (--steps may change the budget)",
@@ -451,35 +428,35 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         if !ckpt_path.is_file() {
             bail!("{}: no checkpoint to resume from", ckpt_path.display());
         }
-        let mut cfg = read_toml::<RunConfig>(&args.out.join("config.toml"))?;
-        if let Some(s) = args.steps {
+        let mut cfg = RunConfig::read(&args.out.join("config.toml"))?;
+        if let Some(s) = args.settings.steps {
             cfg.ppo.total_timesteps = s;
         }
         cfg.target.validate()?;
         cfg
     } else {
-        resolve(args)?
+        args.settings.resolve()?.0
     };
-    let run_copy = args.out.join(crate::provenance::REFERENCE_FILE);
+    let run_copy = args.out.join(REFERENCE_FILE);
     let reference = if args.resume && run_copy.is_file() {
         // a resumed run continues on its own reference
-        let own = crate::provenance::Reference::read(&run_copy)?;
+        let own = Reference::read(&run_copy)?;
         if let Some(p) = &args.reference {
-            let given = crate::provenance::Reference::read(p)?;
+            let given = Reference::read(p)?;
             if given.sha256 != own.sha256 {
                 bail!(
                     "{}: sha256 {} is not the reference {} was trained on ({}, sha256 {}): --resume continues on its own",
                     p.display(),
-                    crate::provenance::short(&given.sha256),
+                    short(&given.sha256),
                     args.out.display(),
                     run_copy.display(),
-                    crate::provenance::short(&own.sha256)
+                    short(&own.sha256)
                 );
             }
         }
         own
     } else {
-        crate::provenance::Reference::read_or_bundled(args.reference.as_deref())?
+        Reference::read_or_bundled(args.reference.as_deref())?
     };
     let spec = hand_spec(&cfg.hand)?;
     std::fs::create_dir_all(&args.out)
@@ -491,75 +468,32 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     // written once the checkpoint (on --resume) is known to be this reference's
     let copy_bytes = (!(args.resume && run_copy.is_file())).then(|| reference.bytes.clone());
     write_atomic(
-        &args.out.join(crate::provenance::HAND_FILE),
+        &args.out.join(HAND_FILE),
         toml::to_string(&spec)?.as_bytes(),
     )?;
-    let meta = crate::provenance::PolicyMeta {
-        reference_sha256: reference.sha256.clone(),
-        reference_source: crate::fsutil::relative_to_cwd(&reference.path),
-        hand: cfg.hand.clone(),
-        env: cfg.env.clone(),
+    let mut trainer = if args.resume {
+        // the budget may have been changed with --steps; everything else must agree
+        Trainer::resume(cfg, &spec, reference, &ckpt_path).with_context(|| {
+            format!(
+                "--resume continues on its own reference and config.toml (those of {})",
+                args.out.display()
+            )
+        })?
+    } else {
+        Trainer::new(cfg, &spec, reference)?
     };
-    let target_on = cfg.target.every > 0 && cfg.target.applies_to(&reference.sha256);
-    let no_target_note = (!target_on && cfg.target.every > 0).then(|| {
-        format!(
-            "no target is set for this reference ({}, sha256 {}): the settings' [target] is for the reference with sha256 {}; add reference-sha256 = \"{}\" and its thresholds under [target] to check one",
-            reference.path.display(),
-            crate::provenance::short(&reference.sha256),
-            crate::provenance::short(cfg.target.reference_sha256.as_deref().unwrap_or("")),
-            reference.sha256
-        )
-    });
+    let no_target_note = trainer.no_target_reason();
     #[allow(clippy::print_stderr)]
     if let Some(n) = &no_target_note {
         eprintln!("{n}");
     }
-    let reference = &reference.motion;
-    let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, &spec, reference)?;
-    let mut env = PoolEnv::new(pool, &cfg.env);
-    let mut ppo = if args.resume {
-        // the budget may have been changed with --steps; everything else must agree
-        Ppo::load_with_config(&ckpt_path, EnvDims::of(&env), cfg.seed, cfg.ppo.clone()).map_err(
-            |e| match e {
-                vg_ppo::PpoError::Config {
-                    field: "config", ..
-                } => anyhow::anyhow!(
-                    "{}: its [ppo] settings differ from {}/config.toml",
-                    ckpt_path.display(),
-                    args.out.display()
-                ),
-                e => anyhow::anyhow!("{}: {e}", ckpt_path.display()),
-            },
-        )?
-    } else {
-        Ppo::new(cfg.ppo.clone(), EnvDims::of(&env), cfg.seed)?
-    };
-    if args.resume {
-        // the checkpoint records the reference it was trained on: continue on that one only
-        let recorded = crate::provenance::PolicyMeta::of(ppo.policy(), &ckpt_path)?;
-        match recorded {
-            Some(m) if m.reference_sha256 != meta.reference_sha256 => bail!(
-                "{}: trained on the reference with sha256 {}, not {} (sha256 {}): --resume continues on its own; give it with --reference",
-                ckpt_path.display(),
-                crate::provenance::short(&m.reference_sha256),
-                meta.reference_source,
-                crate::provenance::short(&meta.reference_sha256)
-            ),
-            Some(_) => {}
-            None => log::warn!(
-                "{}: records no reference (written before checkpoints did); continuing on {}",
-                ckpt_path.display(),
-                meta.reference_source
-            ),
-        }
-    }
     if let Some(bytes) = &copy_bytes {
         write_atomic(&run_copy, bytes)?;
     }
-    ppo.set_metadata(Some(meta.to_value()?));
-    let total = cfg.ppo.total_timesteps;
+    trainer.save_checkpoints_to(&ckpt_path);
+    let cfg = trainer.config().clone();
     let bar = if progress {
-        indicatif::ProgressBar::new(total)
+        indicatif::ProgressBar::new(cfg.ppo.total_timesteps)
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -569,117 +503,26 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         )
         .expect("template"),
     );
-    bar.set_position(ppo.global_step());
+    bar.set_position(trainer.global_step());
     let csv_path = args.out.join("metrics.csv");
     let resuming_csv = args.resume && csv_path.is_file();
     // a resumed run keeps its file's columns (a run from an older vgrasp may lack some that
     // are logged now, or have some that are not: those get NaN)
-    let mut header: Option<Vec<String>> = if resuming_csv {
+    let header: Option<Vec<String>> = if resuming_csv {
         Some(read_metrics(&csv_path)?.0)
     } else {
         None
     };
-    let mut csv = std::fs::OpenOptions::new()
+    let csv = std::fs::OpenOptions::new()
         .create(true)
         .append(resuming_csv)
         .write(true)
         .truncate(!resuming_csv)
         .open(&csv_path)
         .with_context(|| format!("{}: cannot write", csv_path.display()))?;
-    install_ctrl_c();
-    INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
-    let start = Instant::now();
-    let first_step = ppo.global_step();
-    let mut interrupted = false;
-    let target = &cfg.target;
-    let target_case = EvalCase {
-        env: &cfg.env,
-        hand: &cfg.hand,
-        reference,
-        kind: target.object,
-        lambda: target.lambda,
-        jitter: 0.0,
-        episodes: 1,
-        seed: cfg.seed,
-    };
-    // (step, this session's seconds) of the first check that met the target; the last check
-    let mut reached: Option<(u64, f64)> = None;
-    let mut last_check: Option<(f64, Option<f64>)> = None;
-    while !ppo.is_finished() {
-        let mut m = ppo.iterate(&mut env)?;
-        let eps = std::mem::take(&mut env.finished);
-        m.push("eval/sim", mean(eps.iter().map(|e| e.sim)));
-        // η over the episodes that grasped (all five tips in contact at once); NaN when none did
-        m.push(
-            "eval/eta",
-            mean(eps.iter().filter_map(|e| e.eta.map(|e| e.value))),
-        );
-        m.push(
-            "eval/grasp_rate",
-            mean(eps.iter().map(|e| f64::from(u8::from(e.eta.is_some())))),
-        );
-        m.push(
-            "charts/blowups",
-            eps.iter().filter(|e| e.blew_up).count() as f64,
-        );
-        let check = target_on && (ppo.iteration() % target.every == 0 || ppo.is_finished());
-        let (t_sim, t_eta, t_met) = if check {
-            let driver = crate::episode::Driver::Policy {
-                policy: ppo.policy(),
-            };
-            let (s, _) = evaluate(&target_case, &driver, "target", false)?;
-            let met = target.met(s.sim, s.eta);
-            last_check = Some((s.sim, s.eta));
-            if met && reached.is_none() {
-                reached = Some((ppo.global_step(), start.elapsed().as_secs_f64()));
-            }
-            (s.sim, s.eta.unwrap_or(f64::NAN), f64::from(u8::from(met)))
-        } else {
-            (f64::NAN, f64::NAN, f64::NAN)
-        };
-        m.push("target/sim", t_sim);
-        m.push("target/eta", t_eta);
-        m.push("target/met", t_met);
-        let columns = match &header {
-            Some(h) => h,
-            None => {
-                let names: Vec<String> = m.iter().map(|(k, _)| k.to_string()).collect();
-                writeln!(csv, "{}", names.join(","))?;
-                header.insert(names)
-            }
-        };
-        let vals: Vec<String> = columns
-            .iter()
-            .map(|c| format!("{}", m.get(c).unwrap_or(f64::NAN)))
-            .collect();
-        writeln!(csv, "{}", vals.join(","))?;
-        csv.flush()?;
-        bar.set_position(ppo.global_step());
-        let target_msg = last_check.map_or(String::new(), |(s, e)| {
-            format!(
-                " | target Sim {:.1}% eta {}{}",
-                100.0 * s,
-                e.map_or("– (no grasp)".to_string(), |e| format!(
-                    "{:.2}%",
-                    100.0 * e
-                )),
-                if reached.is_some() { " (met)" } else { "" }
-            )
-        });
-        bar.set_message(format!(
-            "SPS {:.0} return {:.2} Sim {:.1}% eta {:.1}%{target_msg}",
-            m.get("charts/SPS").unwrap_or(f64::NAN),
-            m.get("charts/episodic_return").unwrap_or(f64::NAN),
-            100.0 * m.get("eval/sim").unwrap_or(f64::NAN),
-            100.0 * m.get("eval/eta").unwrap_or(f64::NAN)
-        ));
-        ppo.save(&ckpt_path)?;
-        if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
-            interrupted = true;
-            break;
-        }
-    }
-    bar.finish_and_clear();
+    let mut sink = CliSink { csv, header, bar };
+    let report = trainer.run(&mut sink, &ctrl_c_token())?;
+    sink.bar.finish_and_clear();
     let curves = args.out.join("curves.png");
     let name = args
         .out
@@ -690,31 +533,27 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         &format!("training: {name}"),
         &curves,
     )?;
-    #[allow(clippy::print_stderr)]
-    if interrupted {
-        eprintln!(
+    if report.stopped {
+        return Err(Interrupted(format!(
             "interrupted at {} steps; checkpoint saved to {}; continue with: vgrasp train --out {} --resume",
-            ppo.global_step(),
+            report.global_step,
             ckpt_path.display(),
             args.out.display()
-        );
-        std::process::exit(130);
+        ))
+        .into());
     }
-    ppo.save(args.out.join("policy.json"))?;
+    trainer.save_policy(args.out.join("policy.json"))?;
     if let Some(path) = &args.record {
-        let policy = vg_ppo::Policy::load_for(
-            args.out.join("policy.json"),
-            cfg.env.obs_dim(),
-            cfg.env.act_dim(),
-        )?;
-        let driver = crate::episode::Driver::Policy { policy: &policy };
+        let driver = vg_train::Driver::Policy {
+            policy: trainer.policy(),
+        };
         let [lo, hi] = cfg.env.object.lambda_range;
         let mut runs = Vec::new();
         for &kind in &cfg.env.object.kinds {
             let case = EvalCase {
                 env: &cfg.env,
                 hand: &cfg.hand,
-                reference,
+                reference: &trainer.reference().motion,
                 kind,
                 lambda: 0.5 * (lo + hi),
                 jitter: 0.0,
@@ -739,25 +578,26 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             );
         }
     }
+    let target = &cfg.target;
     #[allow(clippy::print_stderr)]
     {
         eprintln!(
             "trained {} steps ({} this session) in {:.1} s; wrote {}/policy.json, checkpoint.json, metrics.csv, curves.png, config.toml, reference.json, hand.toml",
-            ppo.global_step(),
-            ppo.global_step() - first_step,
+            report.global_step,
+            report.session_steps,
             start.elapsed().as_secs_f64(),
             args.out.display()
         );
-        match (reached, last_check) {
+        match (report.first_met, report.last_check) {
             (Some((step, secs)), _) => eprintln!(
                 "target ({}) first met at step {step}, {secs:.1} s into this session's training",
                 target.describe()
             ),
-            (None, Some((sim, eta))) => eprintln!(
+            (None, Some(c)) => eprintln!(
                 "target ({}) not met; the last check gave Sim {:.2}%, η {}",
                 target.describe(),
-                100.0 * sim,
-                eta.map_or(
+                100.0 * c.sim,
+                c.eta.map_or(
                     "– (the five tips were never all in contact)".to_string(),
                     |e| { format!("{:.2}%", 100.0 * e) }
                 )
@@ -775,12 +615,9 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
 /// Arguments of `vgrasp eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// A run folder (its policy.json and config.toml).
-    #[arg(long, conflicts_with = "policy")]
-    pub run: Option<PathBuf>,
-    /// A policy file.
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
+    /// The policy and the episodes.
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
     /// Reference motion (default: the one the policy was trained on: the run's copy, or the
     /// bundled sphere grasp for the bundled policy). Another one than the policy's is refused
     /// unless --allow-other-reference.
@@ -790,31 +627,15 @@ pub struct EvalArgs {
     /// so).
     #[arg(long)]
     pub allow_other_reference: bool,
-    /// Object: sphere, cube or cylinder.
-    #[arg(long, default_value = "sphere")]
-    pub object: String,
-    /// Size factor λ.
-    #[arg(long, default_value_t = 0.75)]
-    pub lambda: f64,
-    /// Hand: normal, long, short, irregular, or a spec TOML (default: the policy's).
-    #[arg(long)]
-    pub hand: Option<String>,
     /// Episodes.
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
     /// Also record every evaluated episode to this MCAP file (opens in Foxglove).
     #[arg(long, value_name = "OUT.mcap")]
     pub record: Option<PathBuf>,
-    /// Each episode moves the object from its placement by up to this much along each axis, m
-    /// (so the episodes differ; 0 makes them identical).
-    #[arg(long, default_value_t = 0.005)]
-    pub jitter: f64,
     /// Evaluate no policy: the reference played through the physics by its feedforward alone
     /// (the `residual` action mode with zero actions), a baseline for what learning adds.
     #[arg(long, conflicts_with_all = ["run", "policy"])]
@@ -825,258 +646,34 @@ pub struct EvalArgs {
     pub compare_baseline: bool,
 }
 
-/// One evaluated episode.
-#[derive(Debug, Clone, Serialize)]
-pub struct EvalEpisode {
-    /// Sim (Eq. 18), a fraction.
-    pub sim: f64,
-    /// η (Eq. 19), a fraction, at the first step with all five tips in physical contact;
-    /// `None` (JSON `null`) when there was none: a failed grasp.
-    pub eta: Option<f64>,
-    /// The five tips were all in contact at some step (the grasp `grasp_rate` counts).
-    pub grasped: bool,
-    /// First step with all five tips in contact.
-    pub all_tips_step: Option<usize>,
-    /// The hold test held the object (see [`vg_env::HoldResult::passes`]).
-    pub hold_success: bool,
-    /// How far the object moved relative to the palm in the hold test, m.
-    pub hold_displacement_m: f64,
-    /// Its speed relative to the palm at the end of the hold test, m/s.
-    pub hold_speed_m_s: f64,
-    /// Deepest penetration, mm.
-    pub max_penetration_mm: f64,
-    /// Largest joint-limit violation, degrees.
-    pub max_limit_violation_deg: f64,
-    /// Sum of rewards.
-    pub episode_return: f64,
-    /// Steps each fingertip (thumb first) spent in physical contact with the object.
-    pub tip_contact_steps: [usize; 5],
-    /// Where the palm ended relative to its start (start palm frame, mm): zero with a fixed
-    /// wrist.
-    pub wrist_offset_mm: [f64; 3],
-}
-
-/// Mean and population standard deviation.
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len().max(1) as f64;
-    (m, var.sqrt())
-}
-
-/// An evaluation: one object, size and hand, several episodes.
-#[derive(Debug, Clone, Serialize)]
-pub struct EvalSummary {
-    /// Object name.
+/// The policy and the episode(s) a command plays, with one set of defaults: shared by `eval`,
+/// `render` and `export`. Unset, the hand is the policy's (its run's).
+#[derive(Debug, Clone, Args)]
+pub struct EpisodeArgs {
+    /// A run folder (its policy.json, config.toml and the reference and hand it learnt with).
+    #[arg(long, conflicts_with = "policy")]
+    pub run: Option<PathBuf>,
+    /// A policy file (default: the bundled policy; `export` with neither --run nor --policy
+    /// exports the reference motion alone).
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Object: sphere, cube or cylinder.
+    #[arg(long, default_value = "sphere")]
     pub object: String,
-    /// Size factor.
+    /// Size factor λ (> 0).
+    #[arg(long, default_value_t = 0.75, allow_negative_numbers = true)]
     pub lambda: f64,
-    /// Hand name.
-    pub hand: String,
-    /// Number of episodes.
-    pub episodes: usize,
-    /// Mean Sim, a fraction.
-    pub sim: f64,
-    /// Its standard deviation.
-    pub sim_std: f64,
-    /// Mean η over the episodes that grasped, a fraction; `None` (JSON `null`, printed "–")
-    /// when none did.
-    pub eta: Option<f64>,
-    /// Its standard deviation over the same episodes.
-    pub eta_std: Option<f64>,
-    /// Fraction of episodes in which all five tips were in physical contact at once (those
-    /// with an η).
-    pub grasp_rate: f64,
-    /// Fraction of episodes whose hold test held.
-    pub hold_success: f64,
-    /// Mean hold-test displacement relative to the palm, m.
-    pub hold_displacement_m: f64,
-    /// The hold test's length, s.
-    pub hold_seconds: f64,
-    /// The `[solver-iterations, pgs-iterations]` the hold was measured at.
-    pub hold_solver: [usize; 2],
-    /// True when that is the policy's training settings (false: `hold-solver` overrides them,
-    /// and the hold is named as measured at `hold_solver`).
-    pub hold_at_training_solver: bool,
-    /// Mean of the episodes' deepest penetration, mm.
-    pub max_penetration_mm: f64,
-    /// What drove the hand.
-    pub policy: String,
-    /// The episodes.
-    pub per_episode: Vec<EvalEpisode>,
-    /// The reference motion played (`vgrasp eval`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference: Option<String>,
-    /// Its sha256.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference_sha256: Option<String>,
-    /// True when it is not the reference the policy was trained on
-    /// (`--allow-other-reference`).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub other_reference: bool,
-    /// The no-learning baseline on the same episodes (`--compare-baseline`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub baseline: Option<Box<EvalSummary>>,
-    /// This evaluation minus the baseline.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub vs_baseline: Option<Difference>,
-}
-
-/// An evaluation minus its baseline: what learning added.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Difference {
-    /// Sim, fraction points.
-    pub sim: f64,
-    /// η, fraction points; `None` when either side never grasped.
-    pub eta: Option<f64>,
-    /// Grasp rate, fraction points.
-    pub grasp_rate: f64,
-    /// Hold success, fraction points.
-    pub hold_success: f64,
-}
-
-impl EvalSummary {
-    /// η as `mean ± std` in percent followed by `unit`, or `none` when no episode grasped.
-    pub fn eta_pm(&self, unit: &str, none: &str) -> String {
-        self.eta.map_or_else(
-            || none.to_string(),
-            |e| {
-                format!(
-                    "{:.2} ± {:.2}{unit}",
-                    100.0 * e,
-                    100.0 * self.eta_std.unwrap_or(0.0)
-                )
-            },
-        )
-    }
-
-    /// `self - base`.
-    pub fn minus(&self, base: &EvalSummary) -> Difference {
-        Difference {
-            sim: self.sim - base.sim,
-            eta: self.eta.zip(base.eta).map(|(a, b)| a - b),
-            grasp_rate: self.grasp_rate - base.grasp_rate,
-            hold_success: self.hold_success - base.hold_success,
-        }
-    }
-
-    /// Attaches `base` as this evaluation's baseline.
-    pub fn with_baseline(mut self, base: EvalSummary) -> Self {
-        self.vs_baseline = Some(self.minus(&base));
-        self.baseline = Some(Box::new(base));
-        self
-    }
-}
-
-/// η as a table cell: a percentage, or "–" when no episode grasped.
-pub fn eta_cell(eta: Option<f64>) -> String {
-    eta.map_or_else(|| "–".to_string(), |e| format!("{:.2}", 100.0 * e))
-}
-
-/// The environment of the no-learning baseline: `env` in the `residual` action mode, driven by
-/// zero actions ([`crate::episode::Driver::Zero`]), so the reference's feedforward alone plays.
-pub fn baseline_env(env: &EnvConfig) -> EnvConfig {
-    let mut env = env.clone();
-    env.action_mode = vg_env::ActionMode::Residual;
-    env
-}
-
-/// The label of the no-learning baseline.
-pub const BASELINE_LABEL: &str = "baseline: reference feedforward";
-
-/// What an evaluation runs on.
-pub struct EvalCase<'a> {
-    /// Environment settings (the run's).
-    pub env: &'a EnvConfig,
-    /// Hand name (normal, long, short, irregular or a spec TOML).
-    pub hand: &'a str,
-    /// The reference motion.
-    pub reference: &'a Motion,
-    /// Object.
-    pub kind: ObjectKind,
-    /// Size factor.
-    pub lambda: f64,
-    /// Object placement noise per episode, m.
-    pub jitter: f64,
-    /// Episodes.
-    pub episodes: usize,
-    /// Seed of the first episode (the others follow).
+    /// Hand: normal, long, short, irregular, or a spec TOML (default: the policy's).
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// Seed of the (first) episode; the others follow.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-}
-
-/// Runs `case.episodes` episodes driven by `driver`; keeps their frames with `record`.
-pub fn evaluate(
-    case: &EvalCase<'_>,
-    driver: &crate::episode::Driver<'_>,
-    label: &str,
-    record: bool,
-) -> Result<(EvalSummary, Vec<crate::episode::EpisodeRun>)> {
-    anyhow::ensure!(case.episodes > 0, "--episodes must be at least 1");
-    let mut env_cfg = case.env.clone();
-    env_cfg.object.position_noise = case.jitter;
-    env_cfg.object.validate()?;
-    let spec = hand_spec(case.hand)?;
-    let mut env = GraspEnv::new(env_cfg, spec, case.reference)?;
-    env.set_object(case.kind, case.lambda)?;
-    let (mut out, mut recorded) = (Vec::new(), Vec::new());
-    let mut hold_info = None;
-    for e in 0..case.episodes {
-        let run = crate::episode::run_episode(&mut env, driver, case.seed + e as u64, record)?;
-        let (ep, hold) = (run.info, run.hold);
-        hold_info = Some(hold);
-        out.push(EvalEpisode {
-            sim: ep.sim,
-            eta: ep.eta.map(|e| e.value),
-            grasped: ep.eta.is_some(),
-            all_tips_step: ep.all_tips_step,
-            hold_success: hold.success,
-            hold_displacement_m: hold.displacement,
-            hold_speed_m_s: hold.speed,
-            max_penetration_mm: ep.max_penetration_mm,
-            max_limit_violation_deg: ep.max_limit_violation_deg,
-            episode_return: ep.episode_return,
-            tip_contact_steps: ep.tip_contact_steps,
-            wrist_offset_mm: ep.wrist_offset_mm,
-        });
-        if record {
-            recorded.push(run);
-        }
-    }
-    let col = |f: &dyn Fn(&EvalEpisode) -> f64| out.iter().map(f).collect::<Vec<f64>>();
-    let (sim, sim_std) = mean_std(&col(&|e| e.sim));
-    let etas: Vec<f64> = out.iter().filter_map(|e| e.eta).collect();
-    let (eta, eta_std) = if etas.is_empty() {
-        (None, None)
-    } else {
-        let (m, s) = mean_std(&etas);
-        (Some(m), Some(s))
-    };
-    let n = out.len() as f64;
-    let hold = hold_info.expect("at least one episode");
-    let summary = EvalSummary {
-        object: case.kind.name().to_string(),
-        lambda: case.lambda,
-        hand: case.hand.to_string(),
-        episodes: out.len(),
-        sim,
-        sim_std,
-        eta,
-        eta_std,
-        grasp_rate: out.iter().filter(|e| e.grasped).count() as f64 / n,
-        hold_success: out.iter().filter(|e| e.hold_success).count() as f64 / n,
-        hold_displacement_m: mean_std(&col(&|e| e.hold_displacement_m)).0,
-        hold_seconds: hold.seconds,
-        hold_solver: hold.solver,
-        hold_at_training_solver: hold.at_training_solver,
-        max_penetration_mm: mean_std(&col(&|e| e.max_penetration_mm)).0,
-        policy: label.to_string(),
-        per_episode: out,
-        reference: None,
-        reference_sha256: None,
-        other_reference: false,
-        baseline: None,
-        vs_baseline: None,
-    };
-    Ok((summary, recorded))
+    /// Each episode moves the object from its placement by up to this much along each axis, m
+    /// (so the episodes differ; 0 makes them identical). With the same settings and seed,
+    /// `render` and `export` play the episode `eval --episodes 1` evaluates.
+    #[arg(long, default_value_t = 0.005)]
+    pub jitter: f64,
 }
 
 /// One line of an evaluation's means.
@@ -1116,7 +713,7 @@ pub fn print_summary(s: &EvalSummary) {
     if let (Some(r), Some(d)) = (&s.reference, &s.reference_sha256) {
         println!(
             "reference {r} (sha256 {}){}",
-            crate::provenance::short(d),
+            vg_train::reference::short(d),
             if s.other_reference {
                 ", NOT the one the policy was trained on"
             } else {
@@ -1166,7 +763,8 @@ pub fn print_summary(s: &EvalSummary) {
 /// Runs `vgrasp eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
-    let loaded = crate::episode::load_policy(args.run.as_deref(), args.policy.as_deref())?;
+    let loaded =
+        vg_train::load_policy(args.episode.run.as_deref(), args.episode.policy.as_deref())?;
     let mut cfg = loaded.config.clone();
     if args.baseline {
         cfg.env = baseline_env(&cfg.env);
@@ -1185,10 +783,14 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         );
     }
     let reference = &chosen.reference.motion;
-    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
-    let kind: ObjectKind = args.object.parse()?;
+    let hand = args
+        .episode
+        .hand
+        .clone()
+        .unwrap_or_else(|| cfg.hand.clone());
+    let kind: ObjectKind = args.episode.object.parse()?;
     let driver = if args.baseline {
-        crate::episode::Driver::Zero
+        vg_train::episode::Driver::Zero
     } else {
         loaded.driver()
     };
@@ -1210,10 +812,10 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         hand: &hand,
         reference,
         kind,
-        lambda: args.lambda,
-        jitter: args.jitter,
+        lambda: args.episode.lambda,
+        jitter: args.episode.jitter,
         episodes: args.episodes,
-        seed: args.seed,
+        seed: args.episode.seed,
     };
     let (mut summary, recorded) = evaluate(&case, &driver, &label, args.record.is_some())?;
     if args.compare_baseline {
@@ -1221,7 +823,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         let base_case = EvalCase { env: &env, ..case };
         let (base, _) = evaluate(
             &base_case,
-            &crate::episode::Driver::Zero,
+            &vg_train::episode::Driver::Zero,
             BASELINE_LABEL,
             false,
         )?;

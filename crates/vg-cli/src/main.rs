@@ -2,7 +2,6 @@
 
 mod bench;
 mod demo;
-mod episode;
 mod experiment;
 mod export;
 mod fsutil;
@@ -11,7 +10,6 @@ mod pipeline;
 mod plot;
 mod plotcmd;
 mod pose;
-mod provenance;
 mod reconstruct;
 mod record;
 mod render;
@@ -49,6 +47,10 @@ enum Command {
     Train(Box<learn::TrainArgs>),
     /// Evaluate a policy: Sim, eta, hold test, penetration.
     Eval(Box<learn::EvalArgs>),
+    /// The run settings: `vgrasp config show` prints what a run would use, and where each value
+    /// came from.
+    #[command(subcommand)]
+    Config(ConfigCommand),
     /// Benchmarks (`vgrasp bench physics`).
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -66,6 +68,14 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
     Export(Box<export::ExportArgs>),
+}
+
+/// What to do with the settings.
+#[derive(Subcommand)]
+enum ConfigCommand {
+    /// Print the resolved run settings (the defaults, a --config file, the options, or a
+    /// --run's config.toml), each key with its source.
+    Show(Box<learn::ConfigShowArgs>),
 }
 
 /// Which experiments.
@@ -161,6 +171,7 @@ fn main() -> ExitCode {
         Command::Learn(args) => pipeline::run(&args, !cli.quiet),
         Command::Train(args) => learn::train(&args, !cli.quiet),
         Command::Eval(args) => learn::eval(&args),
+        Command::Config(ConfigCommand::Show(args)) => learn::config_show(&args),
         Command::Bench(BenchCommand::Physics(args)) => bench::run(&args),
         Command::Bench(BenchCommand::Train(args)) => bench::run_train(&args),
         Command::Plot(cmd) => plotcmd::run(&cmd),
@@ -173,10 +184,14 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             #[allow(clippy::print_stderr)]
-            {
+            if let Some(i) = e.downcast_ref::<learn::Interrupted>() {
+                eprintln!("{i}");
+                // the shell's status for a process stopped by SIGINT
+                ExitCode::from(130)
+            } else {
                 eprintln!("error: {e:#}");
+                ExitCode::FAILURE
             }
-            ExitCode::FAILURE
         }
     }
 }

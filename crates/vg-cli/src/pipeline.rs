@@ -8,9 +8,10 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::episode::{Driver, load_policy};
-use crate::learn::{BASELINE_LABEL, EvalCase, EvalSummary, TrainArgs, baseline_env, evaluate};
+use crate::learn::TrainArgs;
 use crate::render::{RenderOptions, Renderer, View, render_gif};
+use vg_train::{BASELINE_LABEL, EvalCase, EvalSummary, baseline_env, evaluate};
+use vg_train::{Driver, load_policy};
 
 /// Arguments of `vgrasp learn`.
 #[derive(Debug, Args)]
@@ -21,29 +22,9 @@ pub struct LearnArgs {
     /// reconstruction, evaluation, GIF and MCAP.
     #[arg(long, default_value = "runs/learn")]
     pub out: PathBuf,
-    /// Objects to train on and evaluate: sphere, cube, cylinder (comma-separated; default: the
-    /// settings file's).
-    #[arg(long, value_delimiter = ',')]
-    pub object: Option<Vec<String>>,
-    /// Size-factor range of training, `min,max` (default: the settings file's); the evaluation
-    /// uses its middle.
-    #[arg(long, value_delimiter = ',', num_args = 2)]
-    pub lambda_range: Option<Vec<f64>>,
-    /// Training budget, environment steps (default: the settings file's).
-    #[arg(long)]
-    pub steps: Option<u64>,
-    /// Training seed.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Hand: normal, long, short, irregular, or a spec TOML.
-    #[arg(long)]
-    pub hand: Option<String>,
-    /// Training settings file (default: the bundled assets/config/default.toml).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Parallel environments (default: the settings file's).
-    #[arg(long)]
-    pub agents: Option<usize>,
+    /// The training settings (the evaluation uses the middle of the λ range, on each object).
+    #[command(flatten)]
+    pub settings: crate::learn::SettingsArgs,
     /// Evaluation episodes per object.
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
@@ -148,15 +129,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     crate::learn::train(
         &TrainArgs {
             reference: Some(p("reference.json")),
-            object: args.object.clone(),
-            lambda_range: args.lambda_range.clone(),
-            hand: args.hand.clone(),
-            mode: None,
-            action_mode: None,
-            agents: args.agents,
-            steps: args.steps,
-            seed: args.seed,
-            config: args.config.clone(),
+            settings: args.settings.clone(),
             out: out.clone(),
             resume: false,
             record: None,
@@ -245,7 +218,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         args.input.display(),
         chosen.reference.motion.len(),
         chosen.reference.motion.fps,
-        crate::provenance::short(&chosen.reference.sha256),
+        vg_train::reference::short(&chosen.reference.sha256),
         start.elapsed().as_secs_f64()
     );
     println!("\npolicy / baseline (the same episodes without learning):");

@@ -8,10 +8,10 @@ use clap::{Args, Subcommand};
 use vg_env::ObjectKind;
 use vg_filter::Motion;
 
-use crate::episode::{Driver, load_policy, run_episode};
 use crate::experiment::{Row, draw_morphology, draw_sweep};
-use crate::learn::{EvalCase, evaluate, hand_spec};
 use crate::plot::{STAGE_COLORS, Series, plot_joints};
+use vg_train::{Driver, load_policy, run_episode};
+use vg_train::{EvalCase, evaluate, hand_spec};
 
 /// What to plot.
 #[derive(Debug, Subcommand)]
@@ -132,7 +132,7 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     let reference = chosen.reference.motion;
     let label = lp.path.display().to_string();
     let driver = lp.driver();
-    let base_env = crate::learn::baseline_env(&lp.config.env);
+    let base_env = vg_train::baseline_env(&lp.config.env);
     let one = |lambda: f64, hand: &str| -> Result<Row> {
         let case = |env| EvalCase {
             env,

@@ -36,8 +36,8 @@ use vg_env::{ObjectKind, SceneState, StepInfo};
 use vg_filter::{FINGER_NAMES, JOINT_NAMES};
 use vg_hand::LINK_NAMES;
 
-use crate::episode::EpisodeRun;
 use crate::fsutil::Staged;
+use vg_train::episode::EpisodeRun;
 
 /// The root frame of every recording.
 pub const WORLD_FRAME: &str = "world";
@@ -55,7 +55,7 @@ pub const TOPICS: [(&str, &str); 5] = [
 ];
 
 /// One episode to record: its frames and what each step measured, as
-/// [`crate::episode::run_episode`] keeps them with `record = true`.
+/// [`vg_train::episode::run_episode`] keeps them with `record = true`.
 #[derive(Debug, Clone, Copy)]
 pub struct RecordedEpisode<'a> {
     /// The scene after reset and after every step (`steps.len() + 1` frames).
@@ -693,9 +693,7 @@ mod tests {
     use super::*;
 
     fn scene() -> SceneState {
-        let reference =
-            crate::learn::load_reference(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))
-                .unwrap();
+        let reference = vg_train::Reference::bundled().unwrap().motion;
         let mut env =
             vg_env::GraspEnv::new(Default::default(), Default::default(), &reference).unwrap();
         env.reset(Some(0));

@@ -22,8 +22,17 @@
 //! | 197 | `d^p`: Σ over tips of the tip-surface to object-surface distance, m (Eq. 5) |
 //! | 198 | `d^c`: distance from the fingertip centroid to the object's centre of mass, m (Eq. 6) |
 //!
-//! With `observe-object = true` (not the paper's; default off) three more values follow, the
-//! direction of `d^c` that the paper's observation lacks:
+//! With `observation = "tips"` (not the paper's; default `paper`) forty more values follow, what
+//! a grasp adapting to the object's shape and place needs and Eq. 4 lacks:
+//!
+//! | range | what |
+//! |---|---|
+//! | 199..214 | per fingertip (thumb first), the vector from its surface to the nearest point of the object's surface, palm frame, m (pointing back into the tip when it presses in) |
+//! | 214..219 | per fingertip, 1 when it was in physical contact during the last step, else 0 |
+//! | 219..239 | the tracking error `q_ref[t+1] - q`, rad, per joint |
+//!
+//! With `observe-object = true` (not the paper's; default off) three more values follow (after
+//! the forty above when both are on), the direction of `d^c` that the paper's observation lacks:
 //!
 //! | range | what |
 //! |---|---|
@@ -74,11 +83,14 @@ pub const OBS_DIM: usize = 199;
 /// Observation length with `observe-object`: Eq. 4 and the object's offset from the fingertip
 /// centroid.
 pub const OBS_DIM_OBJECT: usize = OBS_DIM + 3;
+/// Observation values `observation = "tips"` adds: per-tip vectors to the object's surface (15),
+/// per-tip contact flags (5), the tracking error (20).
+pub const OBS_DIM_TIPS: usize = 40;
 /// Observation values a learned wrist adds: the palm's offset from its start and the object's
 /// offset from its nominal place (3 + 3, palm frame, m).
 pub const OBS_DIM_WRIST: usize = 6;
-/// The longest observation: [`OBS_DIM_OBJECT`] plus [`OBS_DIM_WRIST`].
-pub const OBS_DIM_MAX: usize = OBS_DIM_OBJECT + OBS_DIM_WRIST;
+/// The longest observation: [`OBS_DIM_OBJECT`] plus [`OBS_DIM_TIPS`] and [`OBS_DIM_WRIST`].
+pub const OBS_DIM_MAX: usize = OBS_DIM_OBJECT + OBS_DIM_TIPS + OBS_DIM_WRIST;
 /// Joint action length: one velocity target per joint.
 pub const ACT_DIM: usize = NUM_JOINTS;
 /// Action values of a learned wrist: the palm's translation velocity (m/s, palm frame).
@@ -97,7 +109,9 @@ pub fn action_name(i: usize) -> String {
 }
 
 /// How the palm moves during an episode (`[env.wrist] mode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum WristMode {
     /// The palm stays where it starts (the paper's setting): the fingers alone reach the
@@ -111,7 +125,7 @@ pub enum WristMode {
 }
 
 /// The wrist (`[env.wrist]`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct WristConfig {
     /// Fixed or learned. Default `fixed`.
@@ -152,8 +166,27 @@ impl WristConfig {
     }
 }
 
+/// Which observation values a policy sees (`[env] observation`).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObservationSet {
+    /// The paper's 199 values (Eq. 4-6).
+    #[default]
+    Paper,
+    /// Not the paper's: the paper's 199 and 40 more (the module docs' table): per fingertip the
+    /// vector to the nearest point of the object's surface and whether it touches, and the
+    /// tracking error `q_ref[t+1] - q`. Where the paper's observation has only the sums `d^p`
+    /// and `d^c`, these say which finger is off the object and in which direction, which a
+    /// grasp must know to adapt to a cube's faces or an object placed off its nominal place.
+    Tips,
+}
+
 /// What the 20 action values mean.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum ActionMode {
     /// The joint-velocity targets themselves, rad/s, clipped to ±`max-joint-velocity` (the
@@ -169,7 +202,9 @@ pub enum ActionMode {
 }
 
 /// How the hand holds the object in the hold test ([`GraspEnv::hold_test`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum HoldGrip {
     /// The controller keeps running with the episode's last action: in `residual` mode the
@@ -184,7 +219,7 @@ pub enum HoldGrip {
 }
 
 /// Environment settings (`[env]` plus its sections in a run config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// Control rate, Hz. Default 30.
@@ -194,11 +229,15 @@ pub struct EnvConfig {
     pub substeps: usize,
     /// Solver iterations (substeps) per physics step. Default: [`SimConfig`]'s (4).
     pub solver_iterations: usize,
-    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (4).
+    /// PGS sweeps per solver iteration. Default: [`SimConfig`]'s (4; at 2, a fingertip pressing
+    /// sideways on the object pushed a joint up to 10° past its limit, 0.5-1.7° at 4, for 3% of
+    /// a step).
     pub pgs_iterations: usize,
     /// Contact prediction distance, m. Default: [`SimConfig`]'s (0.006).
     pub prediction_distance: f64,
-    /// Soft-CCD prediction distance of the finger links, m. Default: [`SimConfig`]'s (0.03).
+    /// Soft-CCD prediction distance of the finger links, m. Default: [`SimConfig`]'s (0.03; a
+    /// finger closing at full speed sank 6-9 mm into a fixed sphere without it, 1-1.8 mm with
+    /// it).
     pub soft_ccd_prediction: f64,
     /// Penetration the contact solver leaves uncorrected, m. Default 0.0005 (rapier's 5 mm
     /// default is most of a fingertip's radius at hand scale).
@@ -239,6 +278,8 @@ pub struct EnvConfig {
     /// 0.002. The reward's contact (Eq. 14-15) is this proximity, a shaping signal; the metrics
     /// (η, the grasp rate, [`StepInfo::tip_contact`]) use physical contact instead.
     pub contact_tolerance: f64,
+    /// Which observation values the policy sees. Default `paper` (Eq. 4-6, 199 values).
+    pub observation: ObservationSet,
     /// Append the object's offset from the fingertip centroid (3 values, palm frame) to the
     /// observation: [`OBS_DIM_OBJECT`] values instead of the paper's [`OBS_DIM`]. Default false.
     pub observe_object: bool,
@@ -274,6 +315,7 @@ impl Default for EnvConfig {
             action_mode: ActionMode::Velocity,
             residual_gain: 10.0,
             contact_tolerance: 0.002,
+            observation: ObservationSet::Paper,
             observe_object: false,
             wrist: WristConfig::default(),
             lost_distance: 0.3,
@@ -340,14 +382,19 @@ impl EnvConfig {
     }
 
     /// The observation's length: [`OBS_DIM`], or [`OBS_DIM_OBJECT`] with `observe-object`,
-    /// plus [`OBS_DIM_WRIST`] with a learned wrist.
+    /// plus [`OBS_DIM_TIPS`] with `observation = "tips"` and [`OBS_DIM_WRIST`] with a learned
+    /// wrist.
     pub fn obs_dim(&self) -> usize {
         let base = if self.observe_object {
             OBS_DIM_OBJECT
         } else {
             OBS_DIM
         };
-        base + self.wrist.obs_dim()
+        let tips = match self.observation {
+            ObservationSet::Paper => 0,
+            ObservationSet::Tips => OBS_DIM_TIPS,
+        };
+        base + tips + self.wrist.obs_dim()
     }
 
     /// The action's length: [`ACT_DIM`], plus [`WRIST_DIM`] with a learned wrist.
@@ -588,10 +635,6 @@ struct Scene {
 }
 
 impl Scene {
-    /// Which tips the last physics step's solver pushed against the object: the narrow phase
-    /// holds a contact pair between the tip ball and the object whose normal impulse is
-    /// positive. Proximity alone (a pair within the prediction distance the solver never had to
-    /// push apart) does not count.
     /// One physics step; false when it panicked. A state gone non-finite inside rapier's
     /// solver can trip its own assertions (a motor bound of NaN) before any check outside sees
     /// it: that is a blow-up, and the world is not to be stepped again.
@@ -600,6 +643,10 @@ impl Scene {
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| world.step())).is_ok()
     }
 
+    /// Which tips the last physics step's solver pushed against the object: the narrow phase
+    /// holds a contact pair between the tip ball and the object whose normal impulse is
+    /// positive. Proximity alone (a pair within the prediction distance the solver never had to
+    /// push apart) does not count.
     fn tips_in_contact(&self) -> [bool; 5] {
         let tips = self.hand.tip_colliders();
         std::array::from_fn(|i| {
@@ -1034,6 +1081,7 @@ impl GraspEnv {
         let obj_pose = obj.position();
         let com = inv * Point3::from(isometry(obj_pose).translation.vector);
         let mut tip_dist = [f64::INFINITY; 5];
+        let mut tip_vec = [Vector3::zeros(); 5];
         let mut penetration = 0.0f64;
         let tip_colliders = s.hand.tip_colliders();
         for &h in s.hand.colliders() {
@@ -1043,6 +1091,9 @@ impl GraspEnv {
                 penetration = penetration.max(-d);
                 if let Some(i) = tip_colliders.iter().position(|&t| t == h) {
                     tip_dist[i] = d;
+                    // normal1 points from the tip toward the object (world frame)
+                    let n = vector3(ct.normal1) * d;
+                    tip_vec[i] = inv.rotation * n;
                 }
             }
         }
@@ -1057,6 +1108,7 @@ impl GraspEnv {
             angvel: vels.map(|v| v.angular),
             tips,
             tip_dist: tip_dist.map(|d| if d.is_finite() { d } else { 1.0 }),
+            tip_vec,
             tip_near,
             centroid_offset: com - centroid,
             com,
@@ -1083,6 +1135,22 @@ impl GraspEnv {
         o[197] = m.tip_dist.iter().map(|d| d.max(0.0)).sum::<f64>() as f32;
         o[198] = m.centroid_dist() as f32;
         let mut k = OBS_DIM;
+        if self.cfg.observation == ObservationSet::Tips {
+            for (i, v) in m.tip_vec.iter().enumerate() {
+                o[k + 3 * i..k + 3 * i + 3].copy_from_slice(&[v.x as f32, v.y as f32, v.z as f32]);
+            }
+            k += 15;
+            for (i, &c) in self.info.tip_contact.iter().enumerate() {
+                o[k + i] = f32::from(u8::from(c));
+            }
+            k += 5;
+            let r = &self.reference.angles;
+            let next = r[(self.t + 1).min(self.reference.steps())];
+            for j in 0..NUM_JOINTS {
+                o[k + j] = (next[j] - m.angles[j]) as f32;
+            }
+            k += NUM_JOINTS;
+        }
         if self.cfg.observe_object {
             let d = m.centroid_offset;
             o[k..k + 3].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
@@ -1268,6 +1336,8 @@ struct Measured {
     angvel: [Vector3<f64>; NUM_LINKS],
     tips: [Point3<f64>; 5],
     tip_dist: [f64; 5],
+    /// From each tip's surface to the nearest point of the object's, palm frame, m.
+    tip_vec: [Vector3<f64>; 5],
     /// Within `contact-tolerance` of the object (physical contact comes from the solver's
     /// impulses during `step`, not from a measurement).
     tip_near: [bool; 5],

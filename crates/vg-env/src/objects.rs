@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::EnvError;
 
 /// A primitive object shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum ObjectKind {
     /// A ball.
@@ -48,7 +48,7 @@ impl ObjectKind {
 
 /// A palm axis (the palm frame: `X` across the palm, `Y` along the fingers, `Z` the palmar
 /// normal).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum PalmAxis {
     /// Across the palm, thumb side to little finger side.
@@ -74,7 +74,7 @@ impl std::str::FromStr for ObjectKind {
 }
 
 /// The objects an environment samples from (`[object]` in a run config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct ObjectConfig {
     /// Kinds sampled uniformly at reset. Default `["sphere"]`.
@@ -95,7 +95,9 @@ pub struct ObjectConfig {
     /// `[-position-noise, position-noise]` along each palm axis, m. Default 0 (`vgrasp eval`
     /// uses 0.005 so its episodes differ).
     pub position_noise: f64,
-    /// The cylinder's length over its diameter. Default 1.
+    /// The cylinder's length over its diameter. Default 1: the cylinder is as long as it is wide
+    /// and lies across the palm; at 1.5 diameters its ends blocked the thumb and little finger,
+    /// so even the reference grasp could not close on it.
     pub cylinder_length: f64,
     /// The palm axis the cylinder's axis lies along. Default `x` (across the palm).
     pub cylinder_axis: PalmAxis,

@@ -36,7 +36,9 @@ use serde::{Deserialize, Serialize};
 use crate::EnvError;
 
 /// Which terms the reward uses (paper §6.2.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum RewardMode {
     /// Imitation plus the phase-ramped adaptive penalty (Eq. 8). The default.
@@ -66,7 +68,7 @@ impl std::str::FromStr for RewardMode {
 }
 
 /// Reward weights and scales (`[reward]` in a run config).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct RewardConfig {
     /// Which terms are used. Default `ours`.

@@ -811,3 +811,84 @@ fn a_learned_wrist_never_moves_the_palm_into_the_object() {
         "it moved toward the object and stopped: {last}"
     );
 }
+
+#[test]
+fn the_tips_observation_adds_tip_vectors_contacts_and_the_tracking_error() {
+    use vg_env::{OBS_DIM_TIPS, ObservationSet};
+    let cfg = EnvConfig {
+        observation: ObservationSet::Tips,
+        ..EnvConfig::default()
+    };
+    let reference = reference();
+    let mut env = GraspEnv::new(cfg.clone(), HandSpec::default(), &reference).unwrap();
+    assert_eq!(env.obs_dim(), OBS_DIM + OBS_DIM_TIPS);
+    check_env(&mut env, 4).unwrap();
+    let paper = EnvConfig {
+        observation: ObservationSet::Paper,
+        ..cfg.clone()
+    };
+    let mut plain = GraspEnv::new(paper, HandSpec::default(), &reference).unwrap();
+    env.set_object(ObjectKind::Sphere, 0.75).unwrap();
+    plain.set_object(ObjectKind::Sphere, 0.75).unwrap();
+    let a = env.reset(Some(5)).to_vec();
+    assert_eq!(
+        &a[..OBS_DIM],
+        plain.reset(Some(5)),
+        "the paper's 199 come first"
+    );
+    assert!(
+        a[OBS_DIM + 15..OBS_DIM + 20].iter().all(|&c| c == 0.0),
+        "no contact at reset"
+    );
+    let mut touched = [false; 5];
+    for t in 0..reference.frames.len() - 2 {
+        let act = tracking_action(&env);
+        let s = env.step(&act).unwrap();
+        let o = s.obs.to_vec();
+        let contact = s.info.tip_contact;
+        assert_eq!(&o[..OBS_DIM], plain.step(&act).unwrap().obs, "step {t}");
+        // each tip vector's length is that tip's surface distance: d^p sums the positive ones
+        let len: Vec<f32> = (0..5)
+            .map(|i| {
+                o[OBS_DIM + 3 * i..OBS_DIM + 3 * i + 3]
+                    .iter()
+                    .map(|v| v * v)
+                    .sum::<f32>()
+                    .sqrt()
+            })
+            .collect();
+        assert!(len.iter().all(|l| *l < 0.3), "step {t}: {len:?}");
+        let flags: Vec<bool> = o[OBS_DIM + 15..OBS_DIM + 20]
+            .iter()
+            .map(|&c| c == 1.0)
+            .collect();
+        assert_eq!(flags, contact.to_vec(), "step {t}");
+        for (k, c) in contact.iter().enumerate() {
+            touched[k] |= c;
+        }
+        // the tracking error is the next reference frame (the one the next action aims at)
+        // minus the measured angles
+        let (sim, _) = env.joint_angles().unwrap();
+        let next = reference.frames[(t + 2).min(reference.frames.len() - 1)];
+        for j in 0..ACT_DIM {
+            let e = f64::from(o[OBS_DIM + 20 + j]);
+            let want = next[j].to_radians() - sim[j];
+            assert!(
+                (e - want).abs() < 1e-5,
+                "step {t} joint {j}: {e} against {want}"
+            );
+        }
+    }
+    assert!(touched.iter().any(|&c| c), "tracking touches the sphere");
+}
+
+#[test]
+fn pools_pass_check_pool_on_two_threads() {
+    for wrist in [vg_env::WristMode::Fixed, vg_env::WristMode::Learned] {
+        let mut cfg = EnvConfig::default();
+        cfg.wrist.mode = wrist;
+        cfg.object.position_noise = 0.005;
+        let mut pool = EnvPool::new(4, 2, &cfg, &HandSpec::default(), &reference()).unwrap();
+        vg_env::check_pool(&mut pool, 11).unwrap_or_else(|e| panic!("{wrist:?}: {e}"));
+    }
+}

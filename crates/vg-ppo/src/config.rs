@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 use crate::PpoError;
 
 /// The activation of the hidden layers of both networks.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Activation {
     /// `tanh`, cleanrl's choice for continuous control (the default).
@@ -29,7 +31,7 @@ pub enum Activation {
 /// activation = "sigmoid"
 /// target-kl = 0.02
 /// ```
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
 pub struct PpoConfig {
     /// Adam step size at iteration 1. Default `3e-4`. Example: `learning-rate = 1e-4`.

@@ -373,7 +373,13 @@ impl Policy {
             path: path.to_owned(),
             source: e,
         })?;
-        let ckpt: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| PpoError::Parse {
+        Self::from_json_bytes(&bytes, path)
+    }
+
+    /// Reads a checkpoint from its bytes, as [`Policy::save`] writes them (`path` names it in
+    /// errors): a policy compiled into a program, or read from elsewhere than a file.
+    pub fn from_json_bytes(bytes: &[u8], path: &Path) -> Result<Self, PpoError> {
+        let ckpt: Checkpoint = serde_json::from_slice(bytes).map_err(|e| PpoError::Parse {
             path: path.to_owned(),
             source: e,
         })?;

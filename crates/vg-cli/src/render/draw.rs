@@ -493,11 +493,10 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::{DEFAULT_REFERENCE, asset, load_reference};
     use vg_env::{EnvConfig, GraspEnv};
 
     fn scenes() -> Vec<SceneState> {
-        let reference = load_reference(&asset(DEFAULT_REFERENCE)).unwrap();
+        let reference = vg_train::Reference::bundled().unwrap().motion;
         let mut env = GraspEnv::new(
             EnvConfig::default(),
             vg_hand::HandSpec::default(),

@@ -28,9 +28,9 @@ use vg_env::{ObjectKind, SceneState};
 pub use draw::Camera;
 pub use gpu::Renderer;
 
-use crate::episode::{Driver, load_policy};
 use crate::fsutil::Staged;
-use crate::learn::{EvalCase, RunConfig, evaluate};
+use vg_train::{Driver, load_policy};
+use vg_train::{EvalCase, RunConfig, evaluate};
 
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
@@ -280,32 +280,13 @@ impl std::str::FromStr for Size {
 /// Arguments of `vgrasp render`.
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// A run folder (its policy.json and config.toml) to drive the hand.
-    #[arg(long, conflicts_with_all = ["policy", "reference"])]
-    pub run: Option<PathBuf>,
-    /// A policy file to drive the hand (default: the bundled policy).
-    #[arg(long, conflicts_with = "reference")]
-    pub policy: Option<PathBuf>,
+    /// The policy driving the hand (default: the bundled policy) and the episode.
+    #[command(flatten)]
+    pub episode: crate::learn::EpisodeArgs,
     /// Play this reference motion through the physics instead of a policy (a proportional
-    /// tracker, gain 8/s); without it the policy runs on the bundled reference.
-    #[arg(long)]
+    /// tracker, gain 8/s); without it the policy runs on its own reference.
+    #[arg(long, conflicts_with_all = ["run", "policy"])]
     pub reference: Option<PathBuf>,
-    /// Object: sphere, cube or cylinder.
-    #[arg(long, default_value = "sphere")]
-    pub object: String,
-    /// Size factor λ (> 0).
-    #[arg(long, default_value_t = 0.75, allow_negative_numbers = true)]
-    pub lambda: f64,
-    /// Hand: normal, long, short, irregular, or a spec TOML (default: the run's, else normal).
-    #[arg(long)]
-    pub hand: Option<String>,
-    /// Episode seed.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Object placement noise, m, as in `vgrasp eval` (with the same settings and seed, the
-    /// episode is the one `vgrasp eval --episodes 1` evaluates).
-    #[arg(long, default_value_t = 0.005)]
-    pub jitter: f64,
     /// Camera preset.
     #[arg(long, value_enum, default_value_t = View::ThreeQuarter)]
     pub view: View,
@@ -380,16 +361,16 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if every == 0 {
         bail!("--every must be at least 1");
     }
-    if !(args.lambda.is_finite() && args.lambda > 0.0) {
-        bail!("--lambda must be a number > 0, got {}", args.lambda);
+    if !(args.episode.lambda.is_finite() && args.episode.lambda > 0.0) {
+        bail!("--lambda must be a number > 0, got {}", args.episode.lambda);
     }
-    if !(args.jitter.is_finite() && args.jitter >= 0.0) {
+    if !(args.episode.jitter.is_finite() && args.episode.jitter >= 0.0) {
         bail!(
             "--jitter must be a distance >= 0 in metres, got {}",
-            args.jitter
+            args.episode.jitter
         );
     }
-    let kind: ObjectKind = args.object.parse()?;
+    let kind: ObjectKind = args.episode.object.parse()?;
     if let Some(dir) = args.output.parent().filter(|p| !p.as_os_str().is_empty())
         && !dir.is_dir()
     {
@@ -402,22 +383,36 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 
     let loaded = match &args.reference {
         Some(_) => None,
-        None => Some(load_policy(args.run.as_deref(), args.policy.as_deref())?),
+        None => Some(load_policy(
+            args.episode.run.as_deref(),
+            args.episode.policy.as_deref(),
+        )?),
     };
-    let cfg = loaded
-        .as_ref()
-        .map_or_else(RunConfig::default, |l| l.config.clone());
+    let cfg = match &loaded {
+        Some(l) => l.config.clone(),
+        // tracking commands the joint velocities itself: the paper's velocity actions, not
+        // a correction on the reference's feedforward
+        None => {
+            let mut cfg = RunConfig::default();
+            cfg.env.action_mode = vg_env::ActionMode::Velocity;
+            cfg
+        }
+    };
     // a policy plays on its own reference; --reference alone is tracked
     let reference = match &loaded {
         Some(l) => l.reference(None, false)?.reference.motion,
         None => crate::learn::load_reference(args.reference.as_deref().expect("no policy"))?,
     };
-    let hand = args.hand.clone().unwrap_or_else(|| cfg.hand.clone());
+    let hand = args
+        .episode
+        .hand
+        .clone()
+        .unwrap_or_else(|| cfg.hand.clone());
     let driver = match &loaded {
         Some(l) => l.driver(),
         None => Driver::Track { gain: TRACK_GAIN },
     };
-    crate::learn::hand_spec(&hand)?;
+    vg_train::hand_spec(&hand)?;
 
     let source = match (&loaded, &args.reference) {
         (Some(l), _) => format!("policy {}", l.path.display()),
@@ -434,10 +429,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         hand: &hand,
         reference: &reference,
         kind,
-        lambda: args.lambda,
-        jitter: args.jitter,
+        lambda: args.episode.lambda,
+        jitter: args.episode.jitter,
         episodes: 1,
-        seed: args.seed,
+        seed: args.episode.seed,
     };
     let (_, runs) = evaluate(&case, &driver, &source, true)?;
     let episode = runs.into_iter().next().context("one episode")?;
@@ -464,7 +459,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         eprintln!(
             "{source}, {} lambda {}, hand {hand}: Sim {:.1} %, {} steps",
             kind.name(),
-            args.lambda,
+            args.episode.lambda,
             100.0 * episode.info.sim,
             frames.len() - 1,
         );

@@ -41,21 +41,28 @@ fn episodic_return_rises_on_point_mass() {
 
 #[test]
 fn sigmoid_and_relu_networks_train() {
+    // the paper's sigmoid and relu learn the point mass too, not only tanh: the return rises
+    // over the same budget as the tanh test's
     for act in [vg_ppo::Activation::Sigmoid, vg_ppo::Activation::Relu] {
-        let mut env = PointMass::new(4);
+        let mut env = PointMass::new(8);
         let cfg = vg_ppo::PpoConfig {
             activation: act,
-            num_steps: 64,
-            num_minibatches: 4,
-            total_timesteps: 4 * 64 * 3,
-            target_kl: Some(0.01),
+            target_kl: Some(0.05),
             ..small_config()
         };
         let mut ppo = Ppo::new(cfg, EnvDims::of(&env), 3).unwrap();
+        let mut returns = Vec::new();
         while !ppo.is_finished() {
             let m = ppo.iterate(&mut env).unwrap();
             assert!(m.get(names::APPROX_KL).unwrap().is_finite());
             assert!(m.get(names::UPDATE_EPOCHS).unwrap() >= 1.0);
+            returns.push(m.get(names::EPISODIC_RETURN).unwrap());
         }
+        let first = returns[..3].iter().sum::<f64>() / 3.0;
+        let last = returns[returns.len() - 3..].iter().sum::<f64>() / 3.0;
+        assert!(
+            last > first + 3.0,
+            "{act:?}: the return should rise: {returns:.1?}"
+        );
     }
 }

@@ -1,7 +1,7 @@
 //! What a run remembers of what it learnt from: the reference motion (a copy in the run folder
 //! and its sha256), the hand and the environment settings, recorded in the run folder and in
-//! `policy.json` itself, so that `eval`, `render`, `export`, `plot` and `experiment --reuse`
-//! play the policy on its own reference by default and refuse another one unless asked.
+//! `policy.json` itself, so that evaluation plays a policy on its own reference by default and
+//! refuses another one unless asked.
 
 use std::path::{Path, PathBuf};
 
@@ -39,20 +39,32 @@ impl Reference {
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path)
             .with_context(|| format!("{}: cannot read the reference motion", path.display()))?;
+        Self::from_bytes(path.to_path_buf(), bytes)
+    }
+
+    /// A reference file's `bytes`, named `path` in messages.
+    pub fn from_bytes(path: PathBuf, bytes: Vec<u8>) -> Result<Self> {
         let text = std::str::from_utf8(&bytes)
             .with_context(|| format!("{}: not UTF-8 text", path.display()))?;
-        let motion = ReferenceFile::parse(text, path)?.motion(path)?;
+        let motion = ReferenceFile::parse(text, &path)?.motion(&path)?;
         Ok(Reference {
-            path: path.to_path_buf(),
-            sha256: crate::fsutil::sha256_hex(&bytes),
+            sha256: crate::util::sha256_hex(&bytes),
+            path,
             bytes,
             motion,
         })
     }
 
-    /// The bundled reference motion.
+    /// A motion made in code, as the reference file [`ReferenceFile::new`] writes for it
+    /// (stage `stage`), named `name` in messages; its digest is that file's.
+    pub fn from_motion(motion: &Motion, name: &str, stage: &str) -> Result<Self> {
+        let file = ReferenceFile::new(motion, stage, serde_json::json!({ "made-by": name }));
+        Self::from_bytes(PathBuf::from(name), file.to_json().into_bytes())
+    }
+
+    /// The bundled reference motion ([`crate::bundled::REFERENCE_JSON`]).
     pub fn bundled() -> Result<Self> {
-        Self::read(&crate::learn::asset(crate::learn::DEFAULT_REFERENCE))
+        crate::bundled::reference()
     }
 
     /// `path`, or the bundled reference when `None`.
@@ -86,9 +98,17 @@ impl PolicyMeta {
 
     /// Reads it back from a loaded policy; `None` for a policy file written before policies
     /// carried it.
+    #[cfg(feature = "ppo")]
     pub fn of(policy: &vg_ppo::Policy, path: &Path) -> Result<Option<Self>> {
-        policy
-            .metadata()
+        Self::from_metadata(policy.metadata(), path)
+    }
+
+    /// Reads it back from a checkpoint's metadata value (`path` names the file in errors).
+    pub fn from_metadata(
+        metadata: Option<&serde_json::Value>,
+        path: &Path,
+    ) -> Result<Option<Self>> {
+        metadata
             .map(|v| {
                 serde_json::from_value(v.clone())
                     .with_context(|| format!("{}: its metadata is not vgrasp's", path.display()))

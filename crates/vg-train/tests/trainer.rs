@@ -1,0 +1,156 @@
+//! The training library on small budgets: stopping, resuming, the target check and the
+//! example.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use vg_ppo::Metrics;
+use vg_train::{
+    MetricsSink, Progress, Reference, RunConfig, StopToken, Trainer, bundled, hand_spec,
+};
+
+/// The bundled settings on `agents` envs and `iterations` PPO iterations.
+fn small(agents: usize, iterations: u64) -> RunConfig {
+    let mut cfg = bundled::config().unwrap();
+    cfg.agents = agents;
+    cfg.threads = 1;
+    cfg.ppo.total_timesteps = iterations * (agents * cfg.ppo.num_steps) as u64;
+    cfg
+}
+
+/// Stops its token after `after` iterations; keeps the steps it saw.
+struct StopAfter {
+    after: usize,
+    token: StopToken,
+    steps: Vec<u64>,
+}
+
+impl MetricsSink for StopAfter {
+    fn record(&mut self, p: &Progress<'_>) -> Result<()> {
+        self.steps.push(p.global_step);
+        if self.steps.len() == self.after {
+            assert!(!self.token.stop(), "asked to stop once");
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn a_stopped_run_resumes_from_its_checkpoint_and_spends_the_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("checkpoint.json");
+    let cfg = small(4, 3);
+    let per_iteration = (4 * cfg.ppo.num_steps) as u64;
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = Trainer::new(cfg.clone(), &hand, Reference::bundled().unwrap()).unwrap();
+    t.save_checkpoints_to(&ckpt);
+    let token = StopToken::new();
+    let mut sink = StopAfter {
+        after: 1,
+        token: token.clone(),
+        steps: Vec::new(),
+    };
+    let r = t.run(&mut sink, &token).unwrap();
+    assert!(r.stopped);
+    assert_eq!(sink.steps, vec![per_iteration]);
+    assert_eq!(
+        (r.global_step, r.session_steps),
+        (per_iteration, per_iteration)
+    );
+    assert!(ckpt.is_file(), "the checkpoint is saved before the stop");
+
+    // another reference than the checkpoint's is refused
+    let other = Reference::from_motion(
+        &vg_filter::synth::keyframed(vg_filter::synth::GraspKind::Cylinder, 30.0, 3.0),
+        "cylinder grasp",
+        "keyframed",
+    )
+    .unwrap();
+    let e = Trainer::resume(cfg.clone(), &hand, other, &ckpt)
+        .err()
+        .expect("another reference is refused")
+        .to_string();
+    assert!(e.contains("sha256"), "{e}");
+    // other [ppo] settings than the checkpoint's are refused
+    let mut changed = cfg.clone();
+    changed.ppo.learning_rate *= 2.0;
+    let e = Trainer::resume(changed, &hand, Reference::bundled().unwrap(), &ckpt)
+        .err()
+        .expect("other settings are refused")
+        .to_string();
+    assert!(e.contains("[ppo] settings differ"), "{e}");
+
+    // its own reference and settings continue where it stopped
+    let mut t = Trainer::resume(cfg, &hand, Reference::bundled().unwrap(), &ckpt).unwrap();
+    assert_eq!(t.global_step(), per_iteration);
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = t.run(&mut seen, &StopToken::new()).unwrap();
+    assert!(!r.stopped && t.is_finished());
+    assert_eq!(seen.len(), 2);
+    assert_eq!(
+        (r.global_step, r.session_steps),
+        (3 * per_iteration, 2 * per_iteration)
+    );
+}
+
+#[test]
+fn the_target_is_checked_when_due_and_only_for_its_reference() {
+    let mut cfg = small(4, 2);
+    cfg.target.every = 2;
+    // Sim ≥ 0 and any η: met exactly when the five tips touched at once
+    cfg.target.sim = 0.0;
+    cfg.target.eta = 1e9;
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = Trainer::new(cfg.clone(), &hand, Reference::bundled().unwrap()).unwrap();
+    assert!(t.checks_target() && t.no_target_reason().is_none());
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = t.run(&mut seen, &StopToken::new()).unwrap();
+    assert!(seen[0].get("target/sim").unwrap().is_nan(), "not due at 1");
+    let sim = seen[1].get("target/sim").unwrap();
+    assert!((0.0..=1.0).contains(&sim), "due at 2: {sim}");
+    let c = r.last_check.expect("checked");
+    assert_eq!(c.sim, sim);
+    assert_eq!(c.met, c.eta.is_some(), "never met without a grasp");
+    assert_eq!(r.first_met.is_some(), c.met);
+    // the same check again, from the library: deterministic
+    assert_eq!(t.check_target().unwrap(), c);
+
+    // thresholds set for another reference's digest check nothing
+    cfg.target.reference_sha256 = Some("0".repeat(64));
+    let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
+    assert!(!t.checks_target());
+    let why = t.no_target_reason().expect("says why");
+    assert!(why.contains("reference-sha256"), "{why}");
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = t.run(&mut seen, &StopToken::new()).unwrap();
+    assert!(r.last_check.is_none());
+    assert!(seen.iter().all(|m| m.get("target/met").unwrap().is_nan()));
+}
+
+#[test]
+fn the_example_trains_and_evaluates_from_library_code() {
+    // cargo builds the examples beside the test binaries: target/<profile>/examples/
+    let exe = std::env::current_exe().unwrap();
+    let dir: PathBuf = exe.parent().unwrap().parent().unwrap().join("examples");
+    let example = dir.join(format!("train_and_eval{}", std::env::consts::EXE_SUFFIX));
+    assert!(example.is_file(), "{} is not built", example.display());
+    let out = std::process::Command::new(&example)
+        .arg("2")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let steps = 2 * 8 * bundled::config().unwrap().ppo.num_steps;
+    assert!(
+        text.contains(&format!("trained {steps} env steps")),
+        "{text}"
+    );
+    assert!(text.contains(vg_train::BASELINE_LABEL), "{text}");
+    let last = text.lines().last().unwrap();
+    let diff: serde_json::Value = serde_json::from_str(last).unwrap();
+    assert!(diff["sim"].is_f64(), "{last}");
+}
