@@ -70,10 +70,11 @@ if [ "$(readlink "$VENV/libtorch" 2>/dev/null || true)" != "$torch_dir" ]; then
 fi
 
 # --- the vgrasp Python package ---------------------------------------------------------------
-# Rebuilt when a source it is made of changed: the crate itself, the crates it links, the
-# vendored rapier, the bundled settings and reference it embeds, the lock file.
-py_sources="$(find crates/vg-py crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
-    assets/config assets/reference Cargo.lock -type f \( -name '*.rs' -o -name '*.py' -o -name '*.toml' \
+# Rebuilt when a source it is made of changed: the crate itself, the crates it links (vg-train,
+# without its learner, among them), the vendored rapier, the bundled assets they embed, the lock
+# file.
+py_sources="$(find crates/vg-py crates/vg-train crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
+    assets/config assets/reference assets/policy Cargo.lock -type f \( -name '*.rs' -o -name '*.py' -o -name '*.toml' \
     -o -name '*.json' -o -name '*.lock' -o -name '*.patch' \) -not -path '*/tests/*' | LC_ALL=C sort \
     | xargs sha256sum | sha256sum | cut -d' ' -f1)"
 PY_STAMP="$VENV/.vgrasp-python-package"

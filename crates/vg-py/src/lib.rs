@@ -3,7 +3,10 @@
 //! Two classes over vg-env, wrapped by the Gymnasium classes of `python/vgrasp/env.py`:
 //! * `Env`: one [`GraspEnv`] (`vgrasp.GraspEnv`);
 //! * `VectorEnv`: an [`EnvPool`] stepped on its rayon threads with the GIL released
-//!   (`vgrasp.GraspVectorEnv`).
+//!   (`vgrasp.GraspVectorEnv`);
+//!
+//! and `evaluate`, vg-train's evaluation with a Python callable as the controller
+//! (`vgrasp.evaluate`).
 //!
 //! Actions come in `[-1, 1]` and are scaled by [`EnvConfig::scale_actions`], as `vgrasp train`
 //! scales a policy's outputs. Settings come from a run-config TOML (`vgrasp train --config`'s
@@ -22,12 +25,7 @@ use pyo3::types::{PyDict, PyList};
 use vg_env::{ACT_DIM, EnvConfig, EnvError, EnvPool, GraspEnv, ObjectKind, StepInfo};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
-use vg_hand::{HandSpec, Morphology};
-
-/// The bundled training settings (`assets/config/default.toml`).
-const DEFAULT_CONFIG: &str = include_str!("../../../assets/config/default.toml");
-/// The bundled reference motion (`assets/reference/sphere.json`).
-const DEFAULT_REFERENCE: &str = include_str!("../../../assets/reference/sphere.json");
+use vg_hand::HandSpec;
 
 fn value_error(what: &str, e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(format!("{what}: {e}"))
@@ -43,6 +41,7 @@ fn env_error(e: EnvError) -> PyErr {
 /// What both classes are built from.
 struct Settings {
     cfg: EnvConfig,
+    hand: String,
     spec: HandSpec,
     reference: Motion,
 }
@@ -58,12 +57,7 @@ struct RunSettings {
 }
 
 fn hand_spec(name: &str) -> PyResult<HandSpec> {
-    if name.ends_with(".toml") {
-        return HandSpec::from_toml_file(name).map_err(|e| value_error(&format!("hand {name}"), e));
-    }
-    name.parse::<Morphology>()
-        .map(Morphology::spec)
-        .map_err(|e| value_error("hand", e))
+    vg_train::hand_spec(name).map_err(|e| value_error("hand", format!("{e:#}")))
 }
 
 fn settings(
@@ -79,12 +73,15 @@ fn settings(
             p.to_string(),
         ),
         None => (
-            DEFAULT_CONFIG.to_string(),
+            vg_train::bundled::CONFIG_TOML.to_string(),
             "the bundled settings".to_string(),
         ),
     };
-    let run: RunSettings =
-        toml::from_str(&text).map_err(|e| value_error(&format!("config {cfg_name}"), e))?;
+    // a key the file leaves out keeps the bundled settings' value, as in `vgrasp train`
+    let defaults: toml::Table = toml::from_str(vg_train::bundled::CONFIG_TOML)
+        .map_err(|e| value_error("the bundled settings", e))?;
+    let run: RunSettings = vg_train::util::parse_over(&text, Path::new(&cfg_name), defaults)
+        .map_err(|e| value_error("config", format!("{e:#}")))?;
     let mut cfg = run.env;
     if object.is_empty() {
         return Err(PyValueError::new_err(
@@ -111,8 +108,8 @@ fn settings(
             p.to_string(),
         ),
         None => (
-            DEFAULT_REFERENCE.to_string(),
-            "assets/reference/sphere.json".to_string(),
+            String::from_utf8_lossy(vg_train::bundled::REFERENCE_JSON).into_owned(),
+            vg_train::bundled::REFERENCE_PATH.to_string(),
         ),
     };
     let file =
@@ -122,6 +119,7 @@ fn settings(
         .map_err(|e| value_error("reference", e))?;
     Ok(Settings {
         cfg,
+        hand: hand_name,
         spec,
         reference,
     })
@@ -472,6 +470,118 @@ fn rollout<'py>(
     Ok(rows(py, out, od))
 }
 
+/// Plays `episodes` episodes of one object and size with `policy` (a callable from the
+/// observation, a float32 array, to actions in [-1, 1]; `None` plays the no-learning baseline,
+/// the reference's feedforward alone) and returns what `vgrasp eval --json` prints: Sim, η over
+/// the episodes that grasped (`None` when none did), the grasp rate, the hold test, penetration
+/// and every episode, with the baseline on the same episodes beside it under
+/// `compare_baseline`.
+#[pyfunction]
+#[pyo3(signature = (policy=None, *, object="sphere", lambda_=0.75, episodes=10, seed=0, jitter=0.005, reference=None, hand=None, config=None, compare_baseline=false, label=None))]
+#[allow(clippy::too_many_arguments)]
+fn evaluate<'py>(
+    py: Python<'py>,
+    policy: Option<Bound<'py, PyAny>>,
+    object: &str,
+    lambda_: f64,
+    episodes: usize,
+    seed: u64,
+    jitter: f64,
+    reference: Option<&str>,
+    hand: Option<&str>,
+    config: Option<&str>,
+    compare_baseline: bool,
+    label: Option<String>,
+) -> PyResult<Bound<'py, PyAny>> {
+    if episodes == 0 {
+        return Err(PyValueError::new_err("episodes: must be at least 1"));
+    }
+    if !(lambda_.is_finite() && lambda_ > 0.0) {
+        return Err(value_error(
+            "lambda_",
+            format!("must be > 0, got {lambda_}"),
+        ));
+    }
+    if !(jitter.is_finite() && jitter >= 0.0) {
+        return Err(value_error("jitter", format!("must be >= 0, got {jitter}")));
+    }
+    let kind: ObjectKind = object.parse().map_err(|e| value_error("object", e))?;
+    let s = settings(
+        reference,
+        vec![object.to_string()],
+        (lambda_, lambda_),
+        hand,
+        config,
+    )?;
+    let base_env = vg_train::baseline_env(&s.cfg);
+    let case = |env| vg_train::EvalCase {
+        env,
+        hand: &s.hand,
+        reference: &s.reference,
+        kind,
+        lambda: lambda_,
+        jitter,
+        episodes,
+        seed,
+    };
+    // the callable's own exception, raised as it is once the episode stops
+    let raised: std::cell::RefCell<Option<PyErr>> = std::cell::RefCell::new(None);
+    let fail = |e: anyhow::Error| {
+        raised
+            .borrow_mut()
+            .take()
+            .unwrap_or_else(|| PyValueError::new_err(format!("{e:#}")))
+    };
+    let summary = match &policy {
+        Some(f) => {
+            let act = |obs: &[f32]| -> anyhow::Result<Vec<f32>> {
+                let out = f
+                    .call1((PyArray1::from_slice(py, obs),))
+                    .and_then(|a| a.extract::<Vec<f32>>());
+                out.map_err(|e| {
+                    let msg = format!("policy: {e}");
+                    *raised.borrow_mut() = Some(e);
+                    anyhow::anyhow!(msg)
+                })
+            };
+            let name = match label {
+                Some(l) => l,
+                None => f
+                    .getattr("__qualname__")
+                    .and_then(|n| n.extract::<String>())
+                    .unwrap_or_else(|_| "python policy".into()),
+            };
+            let driver = vg_train::Driver::Controller(&act);
+            vg_train::evaluate(&case(&s.cfg), &driver, &name, false)
+                .map_err(fail)?
+                .0
+        }
+        None => {
+            vg_train::evaluate(
+                &case(&base_env),
+                &vg_train::Driver::Zero,
+                vg_train::BASELINE_LABEL,
+                false,
+            )
+            .map_err(fail)?
+            .0
+        }
+    };
+    let summary = if compare_baseline && policy.is_some() {
+        let (base, _) = vg_train::evaluate(
+            &case(&base_env),
+            &vg_train::Driver::Zero,
+            vg_train::BASELINE_LABEL,
+            false,
+        )
+        .map_err(fail)?;
+        summary.with_baseline(base)
+    } else {
+        summary
+    };
+    serialized(py, &summary)
+}
+
 /// The joint names, then the wrist's axes: what each action value drives.
 #[pyfunction]
 fn action_names(act_dim: usize) -> Vec<String> {
@@ -489,6 +599,7 @@ fn _vgrasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VectorEnv>()?;
     m.add_function(wrap_pyfunction!(rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(action_names, m)?)?;
     m.add_function(wrap_pyfunction!(reward_term_names, m)?)?;
     m.add("JOINT_ACTIONS", ACT_DIM)?;

@@ -10,9 +10,13 @@ observation of Eq. 4-6 and the reward of Eq. 7-17 of Wu et al.). Importing the p
 
     env = gym.make("vgrasp/Grasp-v0", object="sphere", lambda_range=(0.5, 1.0))
     envs = gym.make_vec("vgrasp/Grasp-v0", num_envs=64, vectorization_mode="vector_entry_point")
+
+``vgrasp.evaluate(policy, object="sphere", lambda_=0.75, episodes=10, ...)`` plays episodes with
+any callable from an observation to actions in [-1, 1] and returns what ``vgrasp eval --json``
+prints (``policy=None``: the no-learning baseline; ``compare_baseline=True`` adds it beside).
 """
 
-from vgrasp._vgrasp import __version__, action_names, reward_term_names, rollout
+from vgrasp._vgrasp import __version__, action_names, evaluate, reward_term_names, rollout
 from vgrasp.env import GraspEnv, GraspVectorEnv
 
 __all__ = [
@@ -20,6 +24,7 @@ __all__ = [
     "GraspVectorEnv",
     "__version__",
     "action_names",
+    "evaluate",
     "register_envs",
     "reward_term_names",
     "rollout",
