@@ -1,30 +1,28 @@
 //! `vgrasp reconstruct`: video, keypoints, BVH or CSV → reference motion.
 //!
 //! Stages: raw angles → peak clipping (Eq. 1-2) → CMA-ES corrective offsets (Eq. 3) → Table-1
-//! limits. Everything is computed first and the outputs are written at the end, each atomically.
+//! limits, computed by [`vg_recon::reconstruct`]; this module reads the options, runs the pose
+//! sidecar for a video, shows progress and writes the outputs at the end, each atomically.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
-use vg_filter::angles::HandSkeleton;
-use vg_filter::angles::Handedness;
-use vg_filter::bvh::{Bvh, BvhMapping, bvh_to_motion, write_bvh};
-use vg_filter::clip::{ClipConfig, peak_clip};
-use vg_filter::keypoints::{Keypoints, keypoints_to_motion};
-use vg_filter::limits::JointLimits;
+use vg_filter::angles::{HandSkeleton, Handedness};
+use vg_filter::bvh::write_bvh;
 use vg_filter::reference::ReferenceFile;
-use vg_filter::{Motion, NUM_JOINTS};
+use vg_recon::{InputOptions, ReconstructConfig};
 
 use crate::fsutil::{Staged, sha256_file};
 use crate::plot::{STAGE_COLORS, Series, plot_joints};
 use crate::pose;
 
+pub use vg_recon::is_video;
+
 /// Input formats of `reconstruct`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum InputFormat {
     /// A video file: `vgrasp pose` runs first.
     Video,
@@ -36,9 +34,19 @@ pub enum InputFormat {
     Csv,
 }
 
+impl From<InputFormat> for vg_recon::InputFormat {
+    fn from(f: InputFormat) -> Self {
+        match f {
+            InputFormat::Video => vg_recon::InputFormat::Video,
+            InputFormat::Keypoints => vg_recon::InputFormat::Keypoints,
+            InputFormat::Bvh => vg_recon::InputFormat::Bvh,
+            InputFormat::Csv => vg_recon::InputFormat::Csv,
+        }
+    }
+}
+
 /// Where to stop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, ValueEnum)]
 pub enum Stage {
     /// Angles straight from the input.
     Raw,
@@ -50,9 +58,14 @@ pub enum Stage {
     Final,
 }
 
-impl Stage {
-    fn name(self) -> &'static str {
-        ["raw", "filtered", "optimized", "final"][self as usize]
+impl From<Stage> for vg_recon::Stage {
+    fn from(s: Stage) -> Self {
+        match s {
+            Stage::Raw => vg_recon::Stage::Raw,
+            Stage::Filtered => vg_recon::Stage::Filtered,
+            Stage::Optimized => vg_recon::Stage::Optimized,
+            Stage::Final => vg_recon::Stage::Final,
+        }
     }
 }
 
@@ -74,16 +87,6 @@ impl From<HandSide> for Handedness {
             HandSide::Left => Handedness::Left,
         }
     }
-}
-
-/// The reconstruction settings, as in a `--config` TOML file (every section optional).
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
-pub struct ReconstructConfig {
-    /// Peak-clipping thresholds (Eq. 2), degrees per frame.
-    pub clip: ClipConfig,
-    /// Sliding-window CMA-ES (Eq. 3).
-    pub cmaes: vg_cmaes::trajectory::TrajectoryConfig,
 }
 
 /// Arguments of `vgrasp reconstruct`.
@@ -179,352 +182,9 @@ where
         .args)
 }
 
-/// Whether `path` is a video, by its extension (what `detect_format` reads first).
-pub fn is_video(path: &Path) -> bool {
-    video_ext(&extension(path))
-}
-
-fn extension(path: &Path) -> String {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase()
-}
-
-fn video_ext(ext: &str) -> bool {
-    matches!(ext, "mp4" | "mov" | "avi" | "mkv" | "webm" | "m4v")
-}
-
-fn detect_format(path: &Path) -> Result<InputFormat> {
-    let ext = extension(path);
-    Ok(match ext.as_str() {
-        e if video_ext(e) => InputFormat::Video,
-        "json" => InputFormat::Keypoints,
-        "bvh" => InputFormat::Bvh,
-        "csv" => InputFormat::Csv,
-        _ => {
-            // sniff the content
-            let mut head = [0u8; 64];
-            let n = std::io::Read::read(
-                &mut std::fs::File::open(path)
-                    .with_context(|| format!("{}: cannot open", path.display()))?,
-                &mut head,
-            )
-            .with_context(|| format!("{}: cannot read", path.display()))?;
-            let text = String::from_utf8_lossy(&head[..n]);
-            let t = text.trim_start();
-            if t.starts_with("HIERARCHY") {
-                InputFormat::Bvh
-            } else if t.starts_with('{') {
-                InputFormat::Keypoints
-            } else {
-                bail!(
-                    "{}: cannot tell the input format from the name; use --from video|keypoints|bvh|csv",
-                    path.display()
-                )
-            }
-        }
-    })
-}
-
-/// Figures for one stage of the report.
-#[derive(Debug, Serialize)]
-struct StageReport {
-    stage: &'static str,
-    /// Mean absolute second difference, degrees/frame².
-    jitter_deg: f64,
-    /// Largest per-frame change, degrees.
-    max_step_deg: f64,
-    /// Eq. 3's E1: sum over frames of the L2 norm of the frame-to-frame change, degrees.
-    e1: f64,
-    /// Eq. 3's E2: sum over frames of the L2 norm of the difference from the filtered motion
-    /// (the corrective offsets), degrees.
-    e2: f64,
-    /// Values outside the Table-1 limits, and the largest excess.
-    limit_violations: vg_filter::limits::Violations,
-    /// Wall time of the stage, seconds.
-    seconds: f64,
-}
-
-fn e1(m: &Motion) -> f64 {
-    m.frames
-        .windows(2)
-        .map(|w| {
-            (0..NUM_JOINTS)
-                .map(|j| (w[1][j] - w[0][j]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .sum()
-}
-
-fn e2(m: &Motion, filtered: &Motion) -> f64 {
-    m.frames
-        .iter()
-        .zip(&filtered.frames)
-        .map(|(a, b)| {
-            (0..NUM_JOINTS)
-                .map(|j| (a[j] - b[j]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
-        .sum()
-}
-
-fn stage_report(stage: Stage, m: &Motion, filtered: Option<&Motion>, seconds: f64) -> StageReport {
-    StageReport {
-        stage: stage.name(),
-        jitter_deg: m.jitter(),
-        max_step_deg: m.max_step(),
-        e1: e1(m),
-        e2: filtered.map_or(0.0, |f| e2(m, f)),
-        limit_violations: JointLimits::table1().violations(m),
-        seconds,
-    }
-}
-
-struct RawInput {
-    motion: Motion,
-    format: InputFormat,
-    notes: Vec<String>,
-    extra: serde_json::Value,
-    /// The input frames `--grasp auto` chose.
-    window: Option<(usize, usize)>,
-}
-
-/// An input time: `2.5s` (seconds) or `300` (a frame), as a frame index at `fps`.
-fn frame_of(s: &str, fps: f64, what: &str) -> Result<usize> {
-    let s = s.trim();
-    if let Some(secs) = s.strip_suffix('s') {
-        let v: f64 = secs.trim().parse().map_err(|_| {
-            anyhow::anyhow!("{what} {s:?}: expected seconds (2.5s) or a frame (300)")
-        })?;
-        anyhow::ensure!(v.is_finite() && v >= 0.0, "{what} {s:?}: must be >= 0");
-        Ok((v * fps).round() as usize)
-    } else {
-        s.parse::<usize>()
-            .map_err(|_| anyhow::anyhow!("{what} {s:?}: expected seconds (2.5s) or a frame (300)"))
-    }
-}
-
-/// Reads an object track beside a BVH hand: checks the frames agree, finds the grasp window
-/// (with `grasp`) and the object's position relative to the wrist at its end.
-fn object_track(
-    hand: &Bvh,
-    rig: &vg_filter::bvh_fk::KeypointRig,
-    path: &Path,
-    grasp: bool,
-    args_end: Option<&str>,
-) -> Result<(Option<(usize, usize)>, serde_json::Value)> {
-    use vg_filter::bvh_fk::{grasp as rule, track_heights, world_poses};
-    let track = Bvh::read(path)?;
-    if track.frames() != hand.frames() {
-        bail!(
-            "{}: {} frames, the hand has {}: the track must be frame-aligned with it",
-            path.display(),
-            track.frames(),
-            hand.frames()
-        );
-    }
-    let fps = 1.0 / hand.frame_time;
-    let heights = track_heights(&track, rig.metres_per_unit);
-    let window = if grasp {
-        let w = rule::window(&heights, fps).with_context(|| {
-            format!(
-                "{}: --grasp auto found no lift after a rest (the object never rests within {} cm of its lowest height for {} s and then rises {} cm)",
-                path.display(),
-                100.0 * rule::REST_BAND,
-                rule::MIN_REST,
-                100.0 * rule::LIFT_HEIGHT
-            )
-        })?;
-        Some(w)
-    } else {
-        None
-    };
-    // the end of the window: --grasp auto's, else --end's, else the take's last frame
-    let end_arg = args_end
-        .map(|e| frame_of(e, fps, "--end"))
-        .transpose()?
-        .map(|e| e.saturating_sub(1).min(hand.frames() - 1));
-    let at = window.map_or(end_arg.unwrap_or(hand.frames() - 1), |(_, end)| end);
-    let wrist = hand
-        .joint(&rig.wrist)
-        .with_context(|| format!("the hand has no joint {:?}", rig.wrist))?;
-    let (hp, hr) = world_poses(hand, at)[wrist];
-    let (op, _) = world_poses(&track, at)[0];
-    let d = [op[0] - hp[0], op[1] - hp[1], op[2] - hp[2]];
-    // R^T d, in metres, x negated for a left-handed file as the keypoints are
-    let mut rel: [f64; 3] =
-        std::array::from_fn(|i| (0..3).map(|k| hr[k][i] * d[k]).sum::<f64>() * rig.metres_per_unit);
-    if rig.left_handed {
-        rel[0] = -rel[0];
-    }
-    Ok((
-        window,
-        serde_json::json!({
-            "path": path.display().to_string(),
-            "grasp_window_frames": window.map(|(a, b)| [a, b]),
-            "grasp_window_s": window.map(|(a, b)| [a as f64 / fps, b as f64 / fps]),
-            "frame": at,
-            "object_in_wrist_frame_m": rel,
-        }),
-    ))
-}
-
-/// `--start`/`--end` (or the window `--grasp auto` chose), then `--fps-out`.
-fn select_and_resample(
-    m: Motion,
-    window: Option<(usize, usize)>,
-    args: &ReconstructArgs,
-) -> Result<Motion> {
-    let n = m.len();
-    let (start, end, what) = match window {
-        Some((a, b)) => (a, b + 1, "--grasp auto"),
-        None => {
-            let at = |v: &Option<String>, what, default| {
-                v.as_deref()
-                    .map(|s| frame_of(s, m.fps, what))
-                    .transpose()
-                    .map(|f| f.unwrap_or(default))
-            };
-            (
-                at(&args.start, "--start", 0)?,
-                at(&args.end, "--end", n)?,
-                "--start/--end",
-            )
-        }
-    };
-    let m = if start > 0 || end < n {
-        m.window(start, end)
-            .map_err(|e| anyhow::anyhow!("{}: {what}: {e}", args.input.display()))?
-    } else {
-        m
-    };
-    anyhow::ensure!(
-        args.fps_out.is_finite() && args.fps_out >= 0.0,
-        "--fps-out must be >= 0, got {}",
-        args.fps_out
-    );
-    if args.fps_out > 0.0 {
-        Ok(m.downsample(args.fps_out)?)
-    } else {
-        Ok(m)
-    }
-}
-
-fn read_input(
-    args: &ReconstructArgs,
-    progress: bool,
-    staged: &mut Vec<Staged>,
-) -> Result<RawInput> {
-    let path = &args.input;
-    if !path.is_file() {
-        bail!("{}: no such file", path.display());
-    }
-    let format = match args.from {
-        Some(f) => f,
-        None => detect_format(path)?,
-    };
-    let hand: Handedness = args.hand.into();
-    let mut notes = Vec::new();
-    let mut extra = serde_json::Value::Null;
-    let mut window = None;
-    if args.object_track.is_some() && format != InputFormat::Bvh {
-        bail!(
-            "--object-track: {} is not a BVH take; the track must be frame-aligned with a BVH hand",
-            path.display()
-        );
-    }
-    let keypoints_motion = |kp_path: &Path, notes: &mut Vec<String>| -> Result<Motion> {
-        let kp = Keypoints::read(kp_path, args.fps)?;
-        let c = keypoints_to_motion(&kp, hand, kp_path)?;
-        if !c.filled.is_empty() {
-            notes.push(format!(
-                "{}: {} of {} frames had no detection and were interpolated",
-                kp_path.display(),
-                c.filled.len(),
-                kp.frames.len()
-            ));
-        }
-        Ok(c.motion)
-    };
-    let motion = match format {
-        InputFormat::Video => {
-            let kp_dest = match &args.keypoints_out {
-                Some(p) => p.clone(),
-                None => args.output.with_extension("keypoints.json"),
-            };
-            let stage = Staged::new(&kp_dest)?;
-            let opts = pose::PoseOptions {
-                hand: match args.hand {
-                    HandSide::Right => pose::Hand::Right,
-                    HandSide::Left => pose::Hand::Left,
-                },
-                mirrored: args.mirrored,
-                ..Default::default()
-            };
-            let summary = pose::run_pose(path, stage.path(), &opts, progress)?;
-            extra = serde_json::json!({"pose": {"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds}});
-            let m = keypoints_motion(stage.path(), &mut notes)?;
-            if args.keypoints_out.is_some() {
-                staged.push(stage);
-            }
-            m
-        }
-        InputFormat::Keypoints => keypoints_motion(path, &mut notes)?,
-        InputFormat::Bvh => {
-            let bvh = Bvh::read(path)?;
-            notes.extend(bvh.warnings.iter().cloned());
-            let rig = vg_filter::bvh_fk::KeypointRig::detect(&bvh);
-            match (&args.bvh_map, rig) {
-                (None, Some(rig)) => {
-                    // positions through forward kinematics, then the keypoint path
-                    extra = serde_json::json!({"bvh_keypoint_rig": rig.name});
-                    let kp = vg_filter::bvh_fk::bvh_to_keypoints(&bvh, &rig, path)?;
-                    if let Some(track) = &args.object_track {
-                        let (w, info) = object_track(
-                            &bvh,
-                            &rig,
-                            track,
-                            args.grasp.is_some(),
-                            args.end.as_deref(),
-                        )?;
-                        window = w;
-                        extra["object_track"] = info;
-                    }
-                    keypoints_to_motion(&kp, hand, path)?.motion
-                }
-                (map, _) => {
-                    if args.object_track.is_some() {
-                        bail!(
-                            "--object-track: {} is read through a bone mapping; tracks are read beside the rigs read through forward kinematics (manipnet)",
-                            path.display()
-                        );
-                    }
-                    let mapping = match map {
-                        Some(m) => BvhMapping::read(m)?,
-                        None => BvhMapping::detect(&bvh, path)?,
-                    };
-                    extra = serde_json::json!({"bvh_mapping": mapping.name});
-                    bvh_to_motion(&bvh, &mapping, path)?
-                }
-            }
-        }
-        InputFormat::Csv => vg_filter::csv::read_csv(path, args.fps)?,
-    };
-    Ok(RawInput {
-        motion,
-        format,
-        notes,
-        extra,
-        window,
-    })
-}
-
 fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
     let mut cfg = match &args.config {
-        Some(p) => crate::fsutil::read_toml::<ReconstructConfig>(p)?,
+        Some(p) => ReconstructConfig::read(p)?,
         None => ReconstructConfig::default(),
     };
     if let Some(w) = args.windows {
@@ -539,8 +199,75 @@ fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
     if let Some(s) = args.seed {
         cfg.cmaes.seed = s;
     }
-    cfg.clip.validate()?;
+    cfg.validate()?;
     Ok(cfg)
+}
+
+fn input_options(args: &ReconstructArgs) -> InputOptions {
+    InputOptions {
+        format: args.from.map(Into::into),
+        hand: args.hand.into(),
+        fps: args.fps,
+        bvh_map: args.bvh_map.clone(),
+        object_track: args.object_track.clone(),
+        grasp_auto: args.grasp.is_some(),
+        start: args.start.clone(),
+        end: args.end.clone(),
+        fps_out: args.fps_out,
+    }
+}
+
+/// Reads the input; a video goes through the pose sidecar first (its keypoints are kept with
+/// `--keypoints-out`).
+fn read_input(
+    args: &ReconstructArgs,
+    opts: &InputOptions,
+    progress: bool,
+    staged: &mut Vec<Staged>,
+) -> Result<(vg_recon::RawInput, serde_json::Value)> {
+    let path = &args.input;
+    if !path.is_file() {
+        bail!("{}: no such file", path.display());
+    }
+    let format = match opts.format {
+        Some(f) => f,
+        None => vg_recon::detect_format(path)?,
+    };
+    if format != vg_recon::InputFormat::Video {
+        return Ok((vg_recon::read_input(path, opts)?, serde_json::Value::Null));
+    }
+    if opts.object_track.is_some() {
+        bail!(
+            "--object-track: {} is not a BVH take; the track must be frame-aligned with a BVH hand",
+            path.display()
+        );
+    }
+    let kp_dest = match &args.keypoints_out {
+        Some(p) => p.clone(),
+        None => args.output.with_extension("keypoints.json"),
+    };
+    let stage = Staged::new(&kp_dest)?;
+    let pose_opts = pose::PoseOptions {
+        hand: match args.hand {
+            HandSide::Right => pose::Hand::Right,
+            HandSide::Left => pose::Hand::Left,
+        },
+        mirrored: args.mirrored,
+        ..Default::default()
+    };
+    let summary = pose::run_pose(path, stage.path(), &pose_opts, progress)?;
+    let kp_opts = InputOptions {
+        format: Some(vg_recon::InputFormat::Keypoints),
+        ..opts.clone()
+    };
+    let mut input = vg_recon::read_input(stage.path(), &kp_opts)?;
+    input.path.clone_from(path);
+    input.format = vg_recon::InputFormat::Video;
+    if args.keypoints_out.is_some() {
+        staged.push(stage);
+    }
+    let pose = serde_json::json!({"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds});
+    Ok((input, pose))
 }
 
 /// Runs `vgrasp reconstruct`.
@@ -549,66 +276,50 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     if !(args.fps.is_finite() && args.fps > 0.0) {
         bail!("--fps must be positive, got {}", args.fps);
     }
+    let opts = input_options(args);
     // Check the destinations before the work.
     let mut staged: Vec<Staged> = Vec::new();
     let t0 = Instant::now();
-    let input = read_input(args, progress, &mut staged)?;
+    let (input, pose) = read_input(args, &opts, progress, &mut staged)?;
     for n in &input.notes {
         log::warn!("{n}");
     }
-    let raw = select_and_resample(input.motion, input.window, args)?;
-    let mut reports = vec![stage_report(
-        Stage::Raw,
-        &raw,
-        None,
-        t0.elapsed().as_secs_f64(),
-    )];
-    let mut stages: Vec<(Stage, Motion)> = vec![(Stage::Raw, raw)];
-    let mut windows_report = serde_json::Value::Null;
+    let raw = input.selected(&opts)?;
+    let read_seconds = t0.elapsed().as_secs_f64();
+    let bar = if progress && args.until >= Stage::Optimized {
+        indicatif::ProgressBar::new(0)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "CMA-ES {bar:30} {pos}/{len} windows, {per_sec}, eta {eta} {msg}",
+        )
+        .expect("valid template"),
+    );
+    let mut rec = vg_recon::reconstruct(raw, &cfg, args.until.into(), |w, total| {
+        bar.set_length(total as u64);
+        bar.inc(1);
+        bar.set_message(format!(
+            "E {:.1} -> {:.1}",
+            w.objective_init, w.objective_final
+        ));
+    })?;
+    bar.finish_and_clear();
+    // the raw stage's time is the reading
+    rec.reports[0].seconds = read_seconds;
+    let (last_stage, result) = rec.result();
 
-    if args.until >= Stage::Filtered {
-        let t = Instant::now();
-        let filtered = peak_clip(&stages[0].1, &cfg.clip);
-        reports.push(stage_report(
-            Stage::Filtered,
-            &filtered,
-            Some(&filtered),
-            t.elapsed().as_secs_f64(),
-        ));
-        stages.push((Stage::Filtered, filtered));
+    let mut details = input.details.clone();
+    if !pose.is_null() {
+        details = serde_json::json!({"pose": pose});
     }
-    if args.until >= Stage::Optimized {
-        let t = Instant::now();
-        let filtered = &stages[1].1;
-        let (optimized, problems) = crate::reconstruct::optimize(filtered, &cfg.cmaes, progress)?;
-        windows_report = serde_json::to_value(&problems)?;
-        reports.push(stage_report(
-            Stage::Optimized,
-            &optimized,
-            Some(filtered),
-            t.elapsed().as_secs_f64(),
-        ));
-        stages.push((Stage::Optimized, optimized));
-    }
-    if args.until >= Stage::Final {
-        let t = Instant::now();
-        let bound = JointLimits::table1().clamp(&stages[2].1);
-        reports.push(stage_report(
-            Stage::Final,
-            &bound,
-            Some(&stages[1].1),
-            t.elapsed().as_secs_f64(),
-        ));
-        stages.push((Stage::Final, bound));
-    }
-    let (last_stage, result) = stages.last().expect("at least the raw stage");
-
     let provenance = serde_json::json!({
         "input": {
             "path": args.input.display().to_string(),
             "sha256": sha256_file(&args.input)?,
             "format": input.format,
-            "details": input.extra,
+            "details": details,
         },
         "stage": last_stage.name(),
         "hand": args.hand,
@@ -625,12 +336,13 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
 
     if let Some(p) = &args.plot {
         let s = Staged::new(p)?;
-        let series: Vec<Series<'_>> = stages
+        let series: Vec<Series<'_>> = rec
+            .stages
             .iter()
             .map(|(st, m)| Series {
                 label: st.name(),
                 color: STAGE_COLORS[*st as usize],
-                width: if *st == Stage::Final { 2 } else { 1 },
+                width: if *st == vg_recon::Stage::Final { 2 } else { 1 },
                 motion: m,
             })
             .collect();
@@ -655,8 +367,8 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
             "input": args.input.display().to_string(),
             "frames": result.len(),
             "fps": result.fps,
-            "stages": reports,
-            "windows": windows_report,
+            "stages": rec.reports,
+            "windows": rec.windows,
             "total_seconds": t0.elapsed().as_secs_f64(),
         });
         staged.push(Staged::with_bytes(
@@ -668,8 +380,8 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     for s in staged {
         written.push(s.commit()?);
     }
-    let last = reports.last().expect("a stage");
-    let first = &reports[0];
+    let last = rec.reports.last().expect("a stage");
+    let first = &rec.reports[0];
     log::info!(
         "jitter {:.3} -> {:.3} deg/frame^2",
         first.jitter_deg,
@@ -693,73 +405,4 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// One CMA-ES window problem, for the report.
-#[derive(Debug, Serialize)]
-pub struct WindowReport {
-    /// Problem number.
-    index: usize,
-    /// Frames optimised together (two windows), `[start, end)`.
-    frames: [usize; 2],
-    /// Frames whose offsets this problem fixed.
-    kept: [usize; 2],
-    /// Dimensions (frames × 20).
-    dims: usize,
-    /// Objective evaluations.
-    evals: u64,
-    /// Eq. 3 objective of the problem at its start and at its end.
-    objective_init: f64,
-    objective_final: f64,
-    /// Why the search stopped.
-    stop: String,
-    /// Wall time, seconds.
-    seconds: f64,
-}
-
-/// Runs the sliding-window CMA-ES of Eq. 3 on `filtered` and applies the offsets.
-pub fn optimize(
-    filtered: &Motion,
-    cfg: &vg_cmaes::trajectory::TrajectoryConfig,
-    progress: bool,
-) -> Result<(Motion, Vec<WindowReport>)> {
-    let flat: Vec<f64> = filtered.frames.iter().flatten().copied().collect();
-    let n_problems = vg_cmaes::trajectory::problem_ranges(filtered.len(), &cfg.windows)
-        .map_err(|e| anyhow::anyhow!("cmaes.windows: {e}"))?
-        .len();
-    let bar = if progress {
-        indicatif::ProgressBar::new(n_problems as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "CMA-ES {bar:30} {pos}/{len} windows, {per_sec}, eta {eta} {msg}",
-        )
-        .expect("valid template"),
-    );
-    let mut reports = Vec::new();
-    let result = vg_cmaes::trajectory::optimize(&flat, NUM_JOINTS, cfg, |p| {
-        bar.inc(1);
-        bar.set_message(format!("E {:.1} -> {:.1}", p.e_init, p.e_final));
-        reports.push(WindowReport {
-            index: p.index,
-            frames: [p.frames.start, p.frames.end],
-            kept: [p.kept.start, p.kept.end],
-            dims: p.dims,
-            evals: p.evals,
-            objective_init: p.e_init,
-            objective_final: p.e_final,
-            stop: format!("{:?}", p.stop),
-            seconds: p.wall_secs,
-        });
-    })
-    .map_err(|e| anyhow::anyhow!("CMA-ES: {e}"))?;
-    bar.finish_and_clear();
-    let y = result.apply(&flat);
-    let frames = y
-        .chunks_exact(NUM_JOINTS)
-        .map(|c| std::array::from_fn(|j| c[j]))
-        .collect();
-    Ok((Motion::new(filtered.fps, frames)?, reports))
 }

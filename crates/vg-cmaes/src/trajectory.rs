@@ -234,7 +234,11 @@ impl TrajectoryConfig {
         }
     }
 
-    fn validate(&self) -> Result<(), CmaesError> {
+    /// Checks the settings (a positive `chi`, a finite `w` of at least 0, a non-zero budget).
+    ///
+    /// # Errors
+    /// The [`CmaesError`] naming the first bad setting.
+    pub fn validate(&self) -> Result<(), CmaesError> {
         if !(self.chi.is_finite() && self.chi > 0.0) {
             return Err(CmaesError::InvalidParameter {
                 name: "chi",

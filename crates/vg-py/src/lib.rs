@@ -5,8 +5,9 @@
 //! * `VectorEnv`: an [`EnvPool`] stepped on its rayon threads with the GIL released
 //!   (`vgrasp.GraspVectorEnv`);
 //!
-//! and `evaluate`, vg-train's evaluation with a Python callable as the controller
-//! (`vgrasp.evaluate`).
+//! `evaluate`, vg-train's evaluation with a Python callable as the controller
+//! (`vgrasp.evaluate`), and `reconstruct`, vg-recon's reconstruction with every stage as numpy
+//! arrays (`vgrasp.reconstruct`).
 //!
 //! Actions come in `[-1, 1]` and are scaled by [`EnvConfig::scale_actions`], as `vgrasp train`
 //! scales a policy's outputs. Settings come from a run-config TOML (`vgrasp train --config`'s
@@ -19,7 +20,7 @@ use std::path::Path;
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use vg_env::{ACT_DIM, EnvConfig, EnvError, EnvPool, GraspEnv, ObjectKind, StepInfo};
@@ -155,14 +156,49 @@ fn to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyA
 
 /// A step's details as a dict: every reward term (`reward_terms`), the tips' physical contact
 /// (`tip_contact`) and proximity (`tip_near`), the deepest penetration (`penetration`, m) and,
-/// on the step that ends an episode, its summary (`episode`: Sim, η, ...).
+/// only on the step that ends an episode, its summary (`episode`: Sim, `eta` and `eta_step`,
+/// ...).
+///
+/// A value that does not exist (η of an episode whose five tips never all touched, the summary
+/// before the last step) is left out rather than given as `None`: Gymnasium's vector envs merge
+/// the infos of their environments key by key into typed arrays with `_key` masks, and fail on
+/// a key that is `None` in one environment and a number or a dict in another.
 fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
     let d = serialized(py, info)?.cast_into::<PyDict>()?;
     if let Some(r) = d.get_item("reward")? {
         d.set_item("reward_terms", r)?;
         d.del_item("reward")?;
     }
+    match &info.episode {
+        Some(ep) => d.set_item("episode", episode_dict(py, ep)?)?,
+        None => d.del_item("episode")?,
+    }
+    drop_none(&d)?;
     Ok(d)
+}
+
+/// An episode's summary as a dict, η flattened to `eta` and `eta_step` (both left out when the
+/// five tips never all touched), keys without a value left out.
+fn episode_dict<'py>(py: Python<'py>, ep: &vg_env::EpisodeInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = serialized(py, ep)?.cast_into::<PyDict>()?;
+    d.set_item("eta", ep.eta.map(|e| e.value))?;
+    d.set_item("eta_step", ep.eta.map(|e| e.step))?;
+    drop_none(&d)?;
+    Ok(d)
+}
+
+/// Removes the `None` values of `d` and of the dicts inside it.
+fn drop_none(d: &Bound<'_, PyDict>) -> PyResult<()> {
+    let keys: Vec<Bound<'_, PyAny>> = d.keys().iter().collect();
+    for k in keys {
+        let v = d.get_item(&k)?.expect("a key just listed");
+        if v.is_none() {
+            d.del_item(&k)?;
+        } else if let Ok(inner) = v.cast::<PyDict>() {
+            drop_none(inner)?;
+        }
+    }
+    Ok(())
 }
 
 /// A serializable value (a step's details, an episode's summary, a hold result) as Python
@@ -422,7 +458,7 @@ impl VectorEnv {
         let mut episodes = Vec::new();
         for (i, info) in p.infos.iter().enumerate() {
             if let Some(e) = &info.episode {
-                episodes.push((i, serialized(py, e)?));
+                episodes.push((i, episode_dict(py, e)?.into_any()));
             }
         }
         infos.set_item("episodes", episodes)?;
@@ -583,6 +619,173 @@ fn evaluate<'py>(
 }
 
 /// The joint names, then the wrist's axes: what each action value drives.
+/// A time option (`start`, `end`): a frame (int) or a string (`"2.5s"` seconds, `"300"` a frame).
+fn time_arg(what: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+    let Some(v) = v else { return Ok(None) };
+    if v.is_none() {
+        return Ok(None);
+    }
+    if let Ok(s) = v.extract::<String>() {
+        return Ok(Some(s));
+    }
+    if let Ok(i) = v.extract::<u64>() {
+        return Ok(Some(i.to_string()));
+    }
+    Err(PyTypeError::new_err(format!(
+        "{what}: expected a frame (int) or a string such as \"2.5s\" (seconds) or \"300\" (a frame), got {}",
+        v.get_type().name()?
+    )))
+}
+
+/// Reconstructs the reference motion from a recording (a keypoints JSON, a BVH or a CSV of the
+/// 20 angles) as `vgrasp reconstruct` does, and returns every stage: a dict with `stages`
+/// (`{"raw": array [frames, 20], "filtered": ..., "optimized": ..., "final": ...}`, degrees,
+/// float64, up to `until`), `fps`, `joint_names`, `report` (each stage's jitter, largest step,
+/// E1, E2, limit violations and time, and the CMA-ES windows), `format`, `notes`, `details` and
+/// `reference_json` (the reference file's text, which `GraspEnv(reference=...)` reads once
+/// written to a file).
+#[pyfunction]
+#[pyo3(signature = (path, *, format=None, hand="right", fps=30.0, fps_out=30.0, start=None, end=None, bvh_map=None, object_track=None, grasp=None, until="final", config=None, windows=None, window_frames=None, budget=None, seed=None))]
+#[allow(clippy::too_many_arguments)]
+fn reconstruct<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    format: Option<&str>,
+    hand: &str,
+    fps: f64,
+    fps_out: f64,
+    start: Option<Bound<'py, PyAny>>,
+    end: Option<Bound<'py, PyAny>>,
+    bvh_map: Option<std::path::PathBuf>,
+    object_track: Option<std::path::PathBuf>,
+    grasp: Option<&str>,
+    until: &str,
+    config: Option<std::path::PathBuf>,
+    windows: Option<usize>,
+    window_frames: Option<usize>,
+    budget: Option<u64>,
+    seed: Option<u64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use vg_recon::{InputFormat, InputOptions, ReconstructConfig, Stage};
+    let format = format
+        .map(|f| {
+            InputFormat::from_name(f).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "format: {f:?}; expected keypoints, bvh or csv (a video goes through `vgrasp pose` first)"
+                ))
+            })
+        })
+        .transpose()?;
+    let hand = match hand {
+        "right" => vg_filter::angles::Handedness::Right,
+        "left" => vg_filter::angles::Handedness::Left,
+        h => {
+            return Err(PyValueError::new_err(format!(
+                "hand: {h:?}; expected \"right\" or \"left\""
+            )));
+        }
+    };
+    let until = Stage::from_name(until).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "until: {until:?}; expected raw, filtered, optimized or final"
+        ))
+    })?;
+    let grasp_auto = match grasp {
+        None => false,
+        Some("auto") => true,
+        Some(g) => {
+            return Err(PyValueError::new_err(format!(
+                "grasp: {g:?}; expected \"auto\" or None"
+            )));
+        }
+    };
+    if windows.is_some() && window_frames.is_some() {
+        return Err(PyValueError::new_err(
+            "windows and window_frames: give one, not both",
+        ));
+    }
+    if grasp_auto && (start.is_some() || end.is_some()) {
+        return Err(PyValueError::new_err(
+            "grasp=\"auto\" chooses the window: leave start and end out",
+        ));
+    }
+    let opts = InputOptions {
+        format,
+        hand,
+        fps,
+        bvh_map,
+        object_track,
+        grasp_auto,
+        start: time_arg("start", start.as_ref())?,
+        end: time_arg("end", end.as_ref())?,
+        fps_out,
+    };
+    let mut cfg = match &config {
+        Some(p) => {
+            ReconstructConfig::read(p).map_err(|e| value_error("config", format!("{e:#}")))?
+        }
+        None => ReconstructConfig::default(),
+    };
+    if let Some(w) = windows {
+        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Count(w);
+    }
+    if let Some(w) = window_frames {
+        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Frames(w);
+    }
+    if let Some(b) = budget {
+        cfg.cmaes.max_evals_per_problem = b;
+    }
+    if let Some(s) = seed {
+        cfg.cmaes.seed = s;
+    }
+    let input =
+        vg_recon::read_input(&path, &opts).map_err(|e| value_error("path", format!("{e:#}")))?;
+    let raw = input
+        .selected(&opts)
+        .map_err(|e| value_error("start/end", format!("{e:#}")))?;
+    let rec = py
+        .detach(|| vg_recon::reconstruct(raw, &cfg, until, |_, _| {}))
+        .map_err(|e| value_error("settings", format!("{e:#}")))?;
+    let (last, result) = rec.result();
+    let provenance = serde_json::json!({
+        "input": {
+            "path": path.display().to_string(),
+            "format": input.format,
+            "details": input.details,
+        },
+        "stage": last.name(),
+        "hand": hand,
+        "config": cfg,
+        "versions": {"vgrasp": env!("CARGO_PKG_VERSION"), "reference-schema": vg_filter::reference::VERSION},
+        "notes": input.notes,
+        "made-by": "vgrasp.reconstruct (Python)",
+    });
+    let out = PyDict::new(py);
+    let stages = PyDict::new(py);
+    for (s, m) in &rec.stages {
+        let flat: Vec<f64> = m.frames.iter().flatten().copied().collect();
+        stages.set_item(s.name(), rows(py, flat, vg_filter::NUM_JOINTS))?;
+    }
+    out.set_item("stages", stages)?;
+    out.set_item("fps", result.fps)?;
+    out.set_item("joint_names", vg_filter::JOINT_NAMES.to_vec())?;
+    out.set_item(
+        "report",
+        serialized(
+            py,
+            &serde_json::json!({"stages": rec.reports, "windows": rec.windows}),
+        )?,
+    )?;
+    out.set_item("format", serialized(py, &input.format)?)?;
+    out.set_item("notes", input.notes.clone())?;
+    out.set_item("details", serialized(py, &input.details)?)?;
+    out.set_item(
+        "reference_json",
+        ReferenceFile::new(result, last.name(), provenance).to_json(),
+    )?;
+    Ok(out)
+}
+
 #[pyfunction]
 fn action_names(act_dim: usize) -> Vec<String> {
     (0..act_dim).map(vg_env::env::action_name).collect()
@@ -600,6 +803,7 @@ fn _vgrasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VectorEnv>()?;
     m.add_function(wrap_pyfunction!(rollout, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(reconstruct, m)?)?;
     m.add_function(wrap_pyfunction!(action_names, m)?)?;
     m.add_function(wrap_pyfunction!(reward_term_names, m)?)?;
     m.add("JOINT_ACTIONS", ACT_DIM)?;

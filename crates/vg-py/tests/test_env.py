@@ -49,11 +49,13 @@ def test_spaces_and_an_episode_have_the_documented_shape():
         assert len(info["tip_contact"]) == 5 and len(info["tip_near"]) == 5
         if terminated or truncated:
             break
-        assert info["episode"] is None
+        assert "episode" not in info
     assert steps == env.episode_steps
     ep = info["episode"]
     assert 0.0 <= ep["sim"] <= 1.0 and ep["length"] == steps
-    assert ep["eta"] is None or ep["eta"]["value"] >= 0.0
+    assert ("eta" in ep) == ("eta_step" in ep)
+    assert ep.get("eta", 0.0) >= 0.0
+    assert None not in ep.values()
     hold = env.hold_test()
     assert set(hold) >= {"displacement", "speed", "success", "solver"}
     with pytest.raises(RuntimeError, match="reset"):
@@ -170,3 +172,26 @@ def vgrasp_root():
     from pathlib import Path
 
     return Path(__file__).resolve().parents[3]
+
+
+def test_gymnasium_vector_envs_merge_infos_of_grasped_and_failed_episodes():
+    """SyncVectorEnv merges infos key by key: an episode that grasps (η a number) and one that
+    never does (η None) ending in the same step must merge (RLlib's env runners do this)."""
+    envs = gym.vector.SyncVectorEnv(
+        [
+            lambda: vgrasp.GraspEnv(lambda_range=(0.75, 0.75)),
+            lambda: vgrasp.GraspEnv(lambda_range=(0.3, 0.3)),
+        ]
+    )
+    envs.reset(seed=0)
+    zeros = np.zeros((2, 20), np.float32)
+    for _ in range(envs.envs[0].episode_steps):
+        _, _, terminated, truncated, infos = envs.step(zeros)
+    assert (terminated | truncated).all()
+    ep = infos["episode"]
+    assert infos["_episode"].all()
+    # the no-learning feedforward grasps the sphere it was made for and misses the small one:
+    # η exists for the first environment only, as the mask says
+    assert ep["_eta"].tolist() == [True, False], ep
+    assert ep["eta"][0] >= 0.0
+    envs.close()

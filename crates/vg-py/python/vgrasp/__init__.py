@@ -14,9 +14,14 @@ observation of Eq. 4-6 and the reward of Eq. 7-17 of Wu et al.). Importing the p
 ``vgrasp.evaluate(policy, object="sphere", lambda_=0.75, episodes=10, ...)`` plays episodes with
 any callable from an observation to actions in [-1, 1] and returns what ``vgrasp eval --json``
 prints (``policy=None``: the no-learning baseline; ``compare_baseline=True`` adds it beside).
+
+``vgrasp.reconstruct(path, ...)`` turns a recording (keypoints JSON, BVH or CSV) into the
+reference motion as ``vgrasp reconstruct`` does and returns every stage as numpy arrays;
+``vgrasp.policy.load_policy("policy.json")`` gives a trained policy as a ``torch.nn.Module`` and
+``vgrasp.policy.export_onnx`` writes it as ONNX (``python -m vgrasp export-policy``).
 """
 
-from vgrasp._vgrasp import __version__, action_names, evaluate, reward_term_names, rollout
+from vgrasp._vgrasp import __version__, action_names, evaluate, reconstruct, reward_term_names, rollout
 from vgrasp.env import GraspEnv, GraspVectorEnv
 
 __all__ = [
@@ -25,6 +30,7 @@ __all__ = [
     "__version__",
     "action_names",
     "evaluate",
+    "reconstruct",
     "register_envs",
     "reward_term_names",
     "rollout",

@@ -93,7 +93,10 @@ class GraspEnv(gym.Env):
     wrist's velocity) exactly as ``vgrasp train`` scales a policy's outputs. ``info`` has every
     reward term (``reward_terms``), the tips' physical contact (``tip_contact``) and proximity
     (``tip_near``), the deepest penetration (``penetration``, m) and, on the last step of an
-    episode, its summary (``episode``: Sim, η, grasp step, ...). After an episode,
+    episode only, its summary (``episode``: Sim, ``eta`` and ``eta_step``, ...). A value that
+    does not exist is left out, not ``None`` (``episode`` before the last step, ``eta`` when the
+    five tips never all touched: ``info["episode"].get("eta")``), so that Gymnasium's
+    ``SyncVectorEnv`` and ``AsyncVectorEnv`` can merge the infos. After an episode,
     ``hold_test()`` runs the 2 s hold test.
     """
 
