@@ -7,7 +7,8 @@
 #   - A Python environment in `.venv/` with torch==2.13.0 (the libtorch that tch 0.26 links
 #     against) and mediapipe==0.10.21 (the `vgrasp pose` sidecar; its hand models ship in the wheel),
 #     and the Python package's tooling and test dependencies (maturin, gymnasium,
-#     stable-baselines3, pytest).
+#     stable-baselines3, pytest; onnx and onnxruntime for the policy export and its test, with
+#     onnx 1.22 and protobuf 4.25: mediapipe 0.10.21 needs protobuf < 5, which onnx 1.23 refuses).
 #   - The `vgrasp` Python package (crates/vg-py), built with maturin and installed into `.venv/`.
 #
 # Stamp files record what was installed and from which sources, so a second run takes about a
@@ -22,7 +23,7 @@ TORCH_VERSION="2.13.0"
 MEDIAPIPE_VERSION="0.10.21"
 VENV="$root/.venv"
 STAMP="$VENV/.vgrasp-setup-v1"
-PY_TOOLS="maturin==1.16.0 gymnasium==1.4.0 stable-baselines3==2.9.2 pytest==9.2.0"
+PY_TOOLS="maturin==1.16.0 gymnasium==1.4.0 stable-baselines3==2.9.2 pytest==9.2.0 onnx==1.22.0 onnxruntime==1.31.1 protobuf==4.25.9"
 WANT="torch==$TORCH_VERSION mediapipe==$MEDIAPIPE_VERSION $PY_TOOLS"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
@@ -73,7 +74,7 @@ fi
 # Rebuilt when a source it is made of changed: the crate itself, the crates it links (vg-train,
 # without its learner, among them), the vendored rapier, the bundled assets they embed, the lock
 # file.
-py_sources="$(find crates/vg-py crates/vg-train crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
+py_sources="$(find crates/vg-py crates/vg-train crates/vg-recon crates/vg-cmaes crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
     assets/config assets/reference assets/policy Cargo.lock -type f \( -name '*.rs' -o -name '*.py' -o -name '*.toml' \
     -o -name '*.json' -o -name '*.lock' -o -name '*.patch' \) -not -path '*/tests/*' | LC_ALL=C sort \
     | xargs sha256sum | sha256sum | cut -d' ' -f1)"
@@ -89,4 +90,30 @@ else
     "$VENV/bin/pip" install --quiet --disable-pip-version-check --no-deps --force-reinstall \
         target/wheels/vgrasp-*.whl
     echo "$py_sources" >"$PY_STAMP"
+fi
+
+# --- Ray and RLlib, beside .venv -------------------------------------------------------------
+# RLlib 2.60 pins gymnasium 1.2.2 and needs numpy 2; mediapipe 0.10.21 (the pose step) needs
+# numpy < 2. So Ray gets its own environment, `.venv-ray`, whose own packages (ray[rllib],
+# gymnasium 1.2.2, numpy 2, pandas, ...) come first and which reads torch and the vgrasp package
+# from .venv's site-packages through a .pth file (appended to the path, so behind its own).
+RAY_VENV="$root/.venv-ray"
+RAY_WANT="ray[rllib]==2.60.0 gymnasium==1.2.2"
+RAY_STAMP="$RAY_VENV/.vgrasp-ray-v1"
+site_packages="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+if [ -f "$RAY_STAMP" ] && [ "$(cat "$RAY_STAMP")" = "$RAY_WANT $site_packages" ] && [ -x "$RAY_VENV/bin/python" ]; then
+    log "ray environment up to date ($RAY_WANT)"
+else
+    [ -x "$RAY_VENV/bin/python" ] || python3 -m venv "$RAY_VENV"
+    ray_site="$("$RAY_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+    echo "$site_packages" >"$ray_site/zz-vgrasp-venv.pth"
+    log "installing $RAY_WANT into $RAY_VENV"
+    # pip sees .venv's mediapipe through the .pth and warns that it wants numpy < 2: it is never
+    # imported here, so that warning is dropped
+    # shellcheck disable=SC2086
+    "$RAY_VENV/bin/pip" install --quiet --disable-pip-version-check $RAY_WANT \
+        2> >(grep -v -e "mediapipe" -e "dependency resolver" >&2)
+    "$RAY_VENV/bin/python" -c "import ray, ray.rllib, torch, vgrasp" \
+        || { log "the ray environment cannot import ray, torch and vgrasp"; exit 1; }
+    echo "$RAY_WANT $site_packages" >"$RAY_STAMP"
 fi

@@ -416,3 +416,26 @@ fn bad_exports_name_the_file_and_write_nothing() {
         .collect();
     assert_eq!(left, ["broken.json"], "nothing else is written");
 }
+
+/// `vgrasp export-policy` writes the bundled policy as ONNX through the Python package (its
+/// outputs are checked against the Rust policy's by crates/vg-py/tests/test_policy.py), and
+/// refuses a missing policy without writing anything.
+#[test]
+fn export_policy_writes_onnx_and_refuses_a_missing_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("policy.onnx");
+    let stdout = crate::ok_stdout(dir.path(), &["export-policy", "-o", "policy.onnx"]);
+    assert!(stdout.contains("policy.onnx"), "{stdout}");
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    // the graph's name and the producer are stored as plain strings in the protobuf
+    let text = String::from_utf8_lossy(&bytes);
+    assert!(text.contains("vgrasp_policy") && text.contains("actor.0.weight"));
+
+    let err = fails(
+        dir.path(),
+        &["export-policy", "nope.json", "-o", "other.onnx"],
+    );
+    assert!(err.contains("nope.json: no such policy file"), "{err}");
+    assert!(!dir.path().join("other.onnx").exists());
+}

@@ -6,6 +6,7 @@ mod experiment;
 mod export;
 mod fsutil;
 mod learn;
+mod onnx;
 mod pipeline;
 mod plot;
 mod plotcmd;
@@ -68,6 +69,8 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
     Export(Box<export::ExportArgs>),
+    /// Write a trained policy as ONNX (input `obs`, output `action`), through the Python package.
+    ExportPolicy(onnx::ExportPolicyArgs),
 }
 
 /// What to do with the settings.
@@ -179,6 +182,7 @@ fn main() -> ExitCode {
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
         Command::Render(args) => render::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::ExportPolicy(args) => onnx::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
