@@ -57,6 +57,82 @@ pub struct PaperArgs {
     /// training them again; their training time is read from their metrics.csv.
     #[arg(long)]
     pub reuse: bool,
+    /// Print the training runs this command would make, as JSON (each run's label, folder and
+    /// `vgrasp train` arguments), and stop: what `python -m vgrasp.ray experiment` hands out as
+    /// Ray tasks before it evaluates them here with --reuse.
+    #[arg(long)]
+    pub plan: bool,
+}
+
+/// One training run of the experiment.
+#[derive(Debug, Clone, Serialize)]
+struct Planned {
+    /// Its folder's name under the runs folder (`ours`, `deepmimic`, `ours-s2`, ...).
+    label: String,
+    /// The ablation mode (a [`MODES`] name).
+    name: &'static str,
+    /// Training seed.
+    seed: u64,
+}
+
+/// The experiment's training runs, in the order they are trained: the ablation's modes (ours
+/// left out when --policy gives it; ours alone under --no-ablation), then ours at each of
+/// --more-seeds.
+fn planned_runs(args: &PaperArgs) -> Vec<Planned> {
+    let label = |name: &str, seed: u64| {
+        if seed == args.seed {
+            name.to_string()
+        } else {
+            format!("{name}-s{seed}")
+        }
+    };
+    let mut v = Vec::new();
+    let at = |name: &'static str, seed: u64| Planned {
+        label: label(name, seed),
+        name,
+        seed,
+    };
+    if !args.no_ablation {
+        for m in MODES {
+            if m.0 == "ours" && args.policy.is_some() {
+                continue;
+            }
+            v.push(at(m.0, args.seed));
+        }
+    } else if args.policy.is_none() {
+        v.push(at("ours", args.seed));
+    }
+    for &s in &args.more_seeds {
+        if s != args.seed {
+            v.push(at("ours", s));
+        }
+    }
+    v
+}
+
+/// `vgrasp train`'s arguments for a planned run into `out`.
+fn train_argv(args: &PaperArgs, p: &Planned, out: &Path) -> Vec<String> {
+    let (_, mode, action) = MODES.iter().find(|m| m.0 == p.name).expect("a known mode");
+    let mut argv: Vec<String> = vec![
+        "train".into(),
+        "--mode".into(),
+        (*mode).into(),
+        "--action-mode".into(),
+        (*action).into(),
+        "--seed".into(),
+        p.seed.to_string(),
+    ];
+    if let Some(c) = &args.config {
+        argv.extend(["--config".into(), c.display().to_string()]);
+    }
+    if let Some(n) = args.steps {
+        argv.extend(["--steps".into(), n.to_string()]);
+    }
+    if let Some(r) = &args.reference {
+        argv.extend(["--reference".into(), r.display().to_string()]);
+    }
+    argv.extend(["--out".into(), out.display().to_string()]);
+    argv
 }
 
 /// A finished run's training time, s: its last `charts/global_step` over `charts/SPS` (the
@@ -190,19 +266,42 @@ const MODES: [(&str, &str, &str); 5] = [
 /// Runs `vgrasp experiment paper`.
 pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
+    let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
+    let planned = planned_runs(args);
+    if args.plan {
+        let plan: Vec<serde_json::Value> = planned
+            .iter()
+            .map(|p| {
+                let out = runs_dir.join(&p.label);
+                serde_json::json!({
+                    "label": p.label,
+                    "mode": p.name,
+                    "seed": p.seed,
+                    "out": out.display().to_string(),
+                    "train_argv": train_argv(args, p, &out),
+                })
+            })
+            .collect();
+        #[allow(clippy::print_stdout)]
+        {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "runs_dir": runs_dir.display().to_string(),
+                    "runs": plan,
+                }))?
+            );
+        }
+        return Ok(());
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
     // unset: the bundled settings
     let config = args.config.clone();
-    let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
     let mut train_seconds = Vec::new();
-    let mut train_mode = |name: &str, seed: u64| -> Result<PathBuf> {
-        let (_, mode, action) = MODES.iter().find(|m| m.0 == name).expect("a known mode");
-        let label = if seed == args.seed {
-            name.to_string()
-        } else {
-            format!("{name}-s{seed}")
-        };
+    let mut train_mode = |p: &Planned| -> Result<PathBuf> {
+        let (_, mode, action) = MODES.iter().find(|m| m.0 == p.name).expect("a known mode");
+        let label = p.label.clone();
         let out = runs_dir.join(&label);
         if args.reuse && out.join("policy.json").is_file() {
             log::info!("reusing {}", out.display());
@@ -219,7 +318,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
                     mode: Some(mode.to_string()),
                     action_mode: Some(action.to_string()),
                     steps: args.steps,
-                    seed: Some(seed),
+                    seed: Some(p.seed),
                     ..SettingsArgs::default()
                 },
                 out: out.clone(),
@@ -231,20 +330,15 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         train_seconds.push((label, t.elapsed().as_secs_f64()));
         Ok(out)
     };
-    let modes: Vec<&str> = if args.no_ablation {
-        vec![]
-    } else {
-        MODES.iter().map(|m| m.0).collect()
-    };
     let mut runs: Vec<(String, PathBuf)> = Vec::new();
-    for m in &modes {
-        if *m == "ours" && args.policy.is_some() {
-            continue;
+    let mut other_seeds: Vec<(u64, PathBuf)> = Vec::new();
+    for p in &planned {
+        let dir = train_mode(p)?;
+        if p.seed == args.seed {
+            runs.push((p.name.to_string(), dir));
+        } else {
+            other_seeds.push((p.seed, dir));
         }
-        runs.push((m.to_string(), train_mode(m, args.seed)?));
-    }
-    if args.policy.is_none() && args.no_ablation {
-        runs.push(("ours".into(), train_mode("ours", args.seed)?));
     }
     // the other seeds of ours, for the headline rows' spread
     let mut seed_runs: Vec<(u64, PathBuf)> = Vec::new();
@@ -252,11 +346,7 @@ pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
         let dir = &runs.iter().find(|(m, _)| m == "ours").expect("trained").1;
         seed_runs.push((args.seed, dir.clone()));
     }
-    for &s in &args.more_seeds {
-        if s != args.seed {
-            seed_runs.push((s, train_mode("ours", s)?));
-        }
-    }
+    seed_runs.extend(other_seeds);
     let ours: LoadedPolicy = match &args.policy {
         Some(p) => load_policy(None, Some(p))?,
         None => {

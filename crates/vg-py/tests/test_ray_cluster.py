@@ -1,0 +1,137 @@
+"""vgrasp.ray on a real local Ray cluster of two nodes: ``experiment paper``'s training runs as
+Ray tasks, then the same with one worker killed mid-run (Ray retries its task).
+
+The cluster is started with ``ray start`` (a head and a second node, one CPU each), with token
+authentication and a random token, its files in a short temporary folder, and stopped at the end.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+RAY_BIN = ROOT / ".venv-ray" / "bin"
+
+
+def need(path: Path, what: str) -> Path:
+    if not path.is_file():
+        if os.environ.get("CI"):
+            pytest.fail(f"{path} is missing ({what})")
+        pytest.skip(f"{path} is missing ({what})")
+    return path
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    python = need(RAY_BIN / "python", "scripts/setup.sh makes .venv-ray")
+    vgrasp_bin = Path(os.environ.get("VGRASP_BIN", ROOT / "target" / "debug" / "vgrasp"))
+    need(vgrasp_bin, "cargo test builds it; or set VGRASP_BIN")
+    tmp = tempfile.mkdtemp(prefix="vgr-", dir="/tmp")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env.update(TMPDIR=tmp, RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32))
+    port = free_port()
+    address = f"127.0.0.1:{port}"
+    ray = str(RAY_BIN / "ray")
+
+    def run(*args, timeout=120):
+        return subprocess.run([ray, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+    try:
+        head = run("start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "1",
+                   "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", f"{tmp}/ray")
+        assert head.returncode == 0, head.stderr[-3000:]
+        node = run("start", "--address", address, "--node-ip-address", "127.0.0.1", "--num-cpus", "1",
+                   "--disable-usage-stats")
+        assert node.returncode == 0, node.stderr[-3000:]
+        yield {"python": str(python), "vgrasp": str(vgrasp_bin), "env": env, "address": address, "tmp": Path(tmp)}
+    finally:
+        run("stop", "--force", timeout=60)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def experiment(cluster, out: Path, steps: int) -> subprocess.Popen:
+    summary = out.with_suffix(".summary.json")
+    return subprocess.Popen(
+        [cluster["python"], "-m", "vgrasp.ray", "experiment", "--address", cluster["address"],
+         "--vgrasp", cluster["vgrasp"], "--summary", str(summary), "--",
+         "--no-ablation", "--more-seeds", "2", "--steps", str(steps), "--episodes", "1", "--out", str(out)],
+        env=cluster["env"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+
+
+def check_runs(out: Path) -> dict:
+    summary = json.loads(out.with_suffix(".summary.json").read_text())
+    assert sorted(summary["runs"]) == ["ours", "ours-s2"]
+    for label, r in summary["runs"].items():
+        folder = out / "runs" / label
+        for name in ("policy.json", "checkpoint.json"):
+            assert hashlib.sha256((folder / name).read_bytes()).hexdigest() == r["sha256"][name]
+        assert (folder / "metrics.csv").is_file()
+    md = (out / "results.md").read_text()
+    assert "Table 3" in md and "Table 4" in md
+    return summary
+
+
+def test_two_trials_on_a_two_node_cluster(cluster):
+    out = cluster["tmp"] / "exp"
+    p = experiment(cluster, out, steps=1000)
+    log, _ = p.communicate(timeout=400)
+    print(log)  # shown with pytest -s
+    assert p.returncode == 0, log[-4000:]
+    assert "2 training runs handed to Ray (2 CPUs)" in log, log[-2000:]
+    check_runs(out)
+
+
+def task_workers() -> list[int]:
+    """Ray worker processes running a vgrasp training task (their title names the task)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ")
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::vgrasp-train-"):
+                pids.append(int(d.name))
+    return pids
+
+
+def test_a_killed_worker_s_task_is_retried_and_the_experiment_finishes(cluster):
+    out = cluster["tmp"] / "killed"
+    p = experiment(cluster, out, steps=40_000)
+    deadline = time.monotonic() + 120
+    victim = None
+    while victim is None and time.monotonic() < deadline and p.poll() is None:
+        pids = task_workers()
+        if pids:
+            victim = pids[0]
+            # the worker and the training it runs, at once, as a machine failure would
+            for child in subprocess.run(["pgrep", "-P", str(victim)], capture_output=True, text=True).stdout.split():
+                os.kill(int(child), signal.SIGKILL)
+            os.kill(victim, signal.SIGKILL)
+        time.sleep(0.05)
+    assert victim is not None, "no training task seen running"
+    log, _ = p.communicate(timeout=600)
+    print(f"killed worker {victim}\n{log}")  # shown with pytest -s
+    assert p.returncode == 0, log[-4000:]
+    summary = check_runs(out)
+    # the killed task was run again by another worker process
+    assert victim not in [r["pid"] for r in summary["runs"].values()]
