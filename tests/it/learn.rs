@@ -1052,6 +1052,68 @@ fn the_bundled_learned_wrist_settings_train_and_evaluate_with_three_more_actions
 }
 
 #[test]
+fn set_overrides_any_setting_by_its_dotted_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = crate::ok_stdout(
+        d,
+        &[
+            "config",
+            "show",
+            "--set",
+            "ppo.learning-rate=1e-4",
+            "--set",
+            "env.object.lambda-range=[0.6, 0.9]",
+            "--set",
+            "env.action-mode=velocity",
+        ],
+    );
+    let line = |key: &str| {
+        out.lines()
+            .find(|l| l.starts_with(&format!("{key} = ")))
+            .unwrap_or_else(|| panic!("no {key} in {out}"))
+            .to_string()
+    };
+    assert!(
+        line("learning-rate").starts_with("learning-rate = 0.0001 "),
+        "{out}"
+    );
+    assert!(line("learning-rate").ends_with("# flag --set"), "{out}");
+    assert!(line("lambda-range").contains("0.6") && line("lambda-range").contains("0.9"));
+    assert!(line("action-mode").contains("\"velocity\""), "{out}");
+    assert!(line("num-steps").ends_with("# default"), "{out}");
+    // an option given too wins over --set
+    let out = crate::ok_stdout(d, &["config", "show", "--set", "seed=3", "--seed", "4"]);
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("seed = 4 ") && l.ends_with("# flag --seed")),
+        "{out}"
+    );
+    // unknown keys, wrong types and bad forms are named
+    let e = fails(d, &["config", "show", "--set", "ppo.lerning-rate=1"]);
+    assert!(e.contains("--set ppo.lerning-rate: no such setting"), "{e}");
+    let e = fails(d, &["config", "show", "--set", "ppo.num-steps=many"]);
+    assert!(e.contains("--set ppo.num-steps=many"), "{e}");
+    let e = fails(d, &["config", "show", "--set", "seed"]);
+    assert!(e.contains("expected KEY=VALUE"), "{e}");
+    // a run trains with it and records it
+    ok(
+        d,
+        &[
+            "train",
+            "--steps",
+            "500",
+            "--set",
+            "ppo.learning-rate=1e-4",
+            "--out",
+            "r",
+        ],
+    );
+    let cfg = std::fs::read_to_string(d.join("r/config.toml")).unwrap();
+    assert!(cfg.contains("learning-rate = 0.0001"), "{cfg}");
+}
+
+#[test]
 fn config_show_names_where_each_value_came_from() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use serde::Deserialize as _;
 use vg_env::{ObjectKind, RewardMode};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
@@ -74,6 +75,46 @@ pub struct SettingsArgs {
     /// Root seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Any setting, by its dotted key as `vgrasp config show` prints it, to a TOML value:
+    /// `--set ppo.learning-rate=1e-4`, `--set env.object.lambda-range=[0.5,0.8]`,
+    /// `--set env.action-mode=velocity` (a bare word is a string). Repeatable; applied over the
+    /// settings file, before the other options.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// One `--set KEY=VALUE` applied to `table` (the settings as TOML); the key must exist.
+fn apply_set(table: &mut toml::Table, item: &str) -> Result<String> {
+    let Some((key, value)) = item.split_once('=') else {
+        bail!("--set {item:?}: expected KEY=VALUE, such as ppo.learning-rate=1e-4");
+    };
+    let key = key.trim();
+    let value = value.trim();
+    let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t.remove("v").expect("the key just written"),
+        // a bare word: a string
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let unknown = || {
+        anyhow::anyhow!(
+            "--set {key}: no such setting (`vgrasp config show` lists them with their dotted keys)"
+        )
+    };
+    let (path, leaf) = key.rsplit_once('.').map_or(("", key), |(p, l)| (p, l));
+    let mut at = table;
+    for part in path.split('.').filter(|p| !p.is_empty()) {
+        at = match at.get_mut(part) {
+            Some(toml::Value::Table(sub)) => sub,
+            _ => return Err(unknown()),
+        };
+    }
+    match at.get_mut(leaf) {
+        Some(slot) if !leaf.is_empty() => {
+            *slot = parsed;
+            Ok(key.to_string())
+        }
+        _ => Err(unknown()),
+    }
 }
 
 impl SettingsArgs {
@@ -89,8 +130,10 @@ impl SettingsArgs {
             agents,
             steps: _,
             seed,
+            set,
         } = self;
-        config.is_some()
+        !set.is_empty()
+            || config.is_some()
             || object.is_some()
             || lambda_range.is_some()
             || hand.is_some()
@@ -101,30 +144,39 @@ impl SettingsArgs {
     }
 
     /// The settings these options give, and the keys (dotted) each option set.
-    pub fn resolve(&self) -> Result<(RunConfig, Vec<(&'static str, &'static str)>)> {
+    pub fn resolve(&self) -> Result<(RunConfig, Vec<(String, &'static str)>)> {
         let mut cfg = match &self.config {
             Some(path) => RunConfig::read(path)?,
             None => vg_train::bundled::config()?,
         };
-        let mut set = Vec::new();
+        let mut set: Vec<(String, &'static str)> = Vec::new();
+        if !self.set.is_empty() {
+            let mut table = toml::Table::try_from(&cfg)?;
+            for item in &self.set {
+                set.push((apply_set(&mut table, item)?, "--set"));
+            }
+            cfg = RunConfig::deserialize(table).map_err(|e| {
+                anyhow::anyhow!("--set {}: {}", self.set.join(" --set "), e.message())
+            })?;
+        }
         if let Some(o) = &self.object {
             cfg.env.object.kinds = o
                 .iter()
                 .map(|k| k.parse::<ObjectKind>())
                 .collect::<Result<_, _>>()?;
-            set.push(("env.object.kinds", "--object"));
+            set.push(("env.object.kinds".into(), "--object"));
         }
         if let Some(r) = &self.lambda_range {
             cfg.env.object.lambda_range = [r[0], r[1]];
-            set.push(("env.object.lambda-range", "--lambda-range"));
+            set.push(("env.object.lambda-range".into(), "--lambda-range"));
         }
         if let Some(h) = &self.hand {
             cfg.hand = h.clone();
-            set.push(("hand", "--hand"));
+            set.push(("hand".into(), "--hand"));
         }
         if let Some(m) = &self.mode {
             cfg.env.reward.mode = m.parse::<RewardMode>()?;
-            set.push(("env.reward.mode", "--mode"));
+            set.push(("env.reward.mode".into(), "--mode"));
         }
         if let Some(m) = &self.action_mode {
             cfg.env.action_mode = match m.as_str() {
@@ -132,19 +184,19 @@ impl SettingsArgs {
                 "velocity" => vg_env::ActionMode::Velocity,
                 other => bail!("--action-mode: expected residual or velocity, got {other:?}"),
             };
-            set.push(("env.action-mode", "--action-mode"));
+            set.push(("env.action-mode".into(), "--action-mode"));
         }
         if let Some(a) = self.agents {
             cfg.agents = a;
-            set.push(("agents", "--agents"));
+            set.push(("agents".into(), "--agents"));
         }
         if let Some(s) = self.steps {
             cfg.ppo.total_timesteps = s;
-            set.push(("ppo.total-timesteps", "--steps"));
+            set.push(("ppo.total-timesteps".into(), "--steps"));
         }
         if let Some(s) = self.seed {
             cfg.seed = s;
-            set.push(("seed", "--seed"));
+            set.push(("seed".into(), "--seed"));
         }
         cfg.validate()?;
         Ok((cfg, set))
@@ -217,7 +269,8 @@ pub fn config_show(args: &ConfigShowArgs) -> Result<()> {
             vg_train::util::leaf_keys(t, "", &mut given_keys);
         }
         let source = |key: &str| -> String {
-            if let Some((_, flag)) = flags.iter().find(|(k, _)| *k == key) {
+            // the last option to set a key gave its value
+            if let Some((_, flag)) = flags.iter().rev().find(|(k, _)| k == key) {
                 format!("flag {flag}")
             } else if given_keys.iter().any(|k| k == key) {
                 file.as_ref()

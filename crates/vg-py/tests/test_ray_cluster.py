@@ -135,3 +135,36 @@ def test_a_killed_worker_s_task_is_retried_and_the_experiment_finishes(cluster):
     summary = check_runs(out)
     # the killed task was run again by another worker process
     assert victim not in [r["pid"] for r in summary["runs"].values()]
+
+
+def test_a_sweep_of_one_setting_is_ranked_by_validation(cluster):
+    out = cluster["tmp"] / "sweep"
+    proc = subprocess.run(
+        [cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"], "--vgrasp",
+         cluster["vgrasp"], "--key", "ppo.learning-rate", "--values", "1e-4", "3e-4", "--seeds", "1",
+         "--episodes", "1", "--out", str(out), "--", "--steps", "1000"],
+        env=cluster["env"], capture_output=True, text=True, timeout=400,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    result = json.loads((out / "sweep.json").read_text())
+    ranked = result["ranked"]
+    assert sorted(r["value"] for r in ranked) == ["1e-4", "3e-4"]
+    keys = [(-r["hold"], -r["grasp_rate"], float("inf") if r["eta"] is None else r["eta"]) for r in ranked]
+    assert keys == sorted(keys)
+    for label in ("1e-4-s1", "3e-4-s1"):
+        cfg = (out / "runs" / label / "config.toml").read_text()
+        assert f"learning-rate = {float(label.split('-s')[0])}" in cfg, cfg
+        assert len(result["runs"][label]["validation"]["per_lambda"]) == 6
+    md = (out / "sweep.md").read_text()
+    assert "| 1 |" in md and "| 2 |" in md
+
+
+def test_a_sweep_of_an_unknown_setting_fails_before_any_task(cluster, tmp_path):
+    proc = subprocess.run(
+        [cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"], "--vgrasp",
+         cluster["vgrasp"], "--key", "ppo.lerning-rate", "--values", "1", "--seeds", "1", "--out", str(tmp_path / "s")],
+        env=cluster["env"], capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 1
+    assert "--set ppo.lerning-rate: no such setting" in proc.stderr, proc.stderr
+    assert not (tmp_path / "s" / "sweep.md").exists()

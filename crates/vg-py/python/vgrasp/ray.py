@@ -1,6 +1,8 @@
-"""The paper's experiment on a Ray cluster: its training runs as Ray tasks.
+"""The paper's experiment and settings sweeps on a Ray cluster: training runs as Ray tasks.
 
     python -m vgrasp.ray experiment [--address HOST:PORT] -- [vgrasp experiment paper options]
+    python -m vgrasp.ray sweep --key ppo.learning-rate --values 1e-4 3e-4 --seeds 1 2 3 \\
+        --out sweeps/lr -- [vgrasp train options]
 
 ``vgrasp experiment paper`` trains independent runs (the ablation's modes, the seeds of
 ``ours``) and then evaluates them. Here the driver asks it for that list (``--plan``), hands each
@@ -37,7 +39,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["experiment", "find_vgrasp", "main", "train_remote"]
+__all__ = ["experiment", "find_vgrasp", "main", "sweep", "train_remote"]
 
 # options of `vgrasp train` whose value is a file the task needs on its own node
 _FILE_OPTIONS = ("--config", "--reference")
@@ -57,11 +59,43 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _train_task(vgrasp: str, argv: list[str], inputs: dict[str, bytes]) -> dict[str, Any]:
-    """Runs ``vgrasp train`` on this node and returns the run folder's files."""
+# the validation rule of scripts/select_policy.sh: sizes and episode seeds never used by a report
+VALIDATION_LAMBDAS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+VALIDATION_SEED = 2000
+
+
+def _validate(vgrasp: str, run: Path, episodes: int) -> dict[str, Any]:
+    """The run's validation figures: hold, grasp rate and η over λ 0.5-1.0 (seeds 2000-...)."""
+    rows = []
+    for lam in VALIDATION_LAMBDAS:
+        proc = subprocess.run(
+            [vgrasp, "eval", "-q", "--run", str(run), "--lambda", str(lam), "--seed", str(VALIDATION_SEED),
+             "--episodes", str(episodes), "--json"],
+            capture_output=True, text=True,
+        )
+        if proc.returncode != 0:
+            raise RuntimeError(f"vgrasp eval --lambda {lam} failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
+        rows.append(json.loads(proc.stdout))
+    etas = [r["eta"] for r in rows if r["eta"] is not None]
+    return {
+        "hold": sum(r["hold_success"] for r in rows) / len(rows),
+        "grasp_rate": sum(r["grasp_rate"] for r in rows) / len(rows),
+        # over the sizes where some episode grasped; None when none did
+        "eta": sum(etas) / len(etas) if etas else None,
+        "per_lambda": [{"lambda": lam, "hold": r["hold_success"], "grasp_rate": r["grasp_rate"], "eta": r["eta"]}
+                       for lam, r in zip(VALIDATION_LAMBDAS, rows)],
+    }
+
+
+def _train_task(
+    vgrasp: str, argv: list[str], inputs: dict[str, bytes], validate_episodes: int | None = None
+) -> dict[str, Any]:
+    """Runs ``vgrasp train`` on this node (then the validation, when asked) and returns the run
+    folder's files."""
     import ray
 
     t0 = time.perf_counter()
+    validation = None
     with tempfile.TemporaryDirectory(prefix="vgrasp-task-") as tmp:
         tmp_path = Path(tmp)
         argv = list(argv)
@@ -74,6 +108,8 @@ def _train_task(vgrasp: str, argv: list[str], inputs: dict[str, bytes]) -> dict[
         proc = subprocess.run([vgrasp, *argv, "--quiet"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"vgrasp {' '.join(argv)} failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
+        if validate_episodes:
+            validation = _validate(vgrasp, out, validate_episodes)
         files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     return {
         "files": files,
@@ -81,6 +117,7 @@ def _train_task(vgrasp: str, argv: list[str], inputs: dict[str, bytes]) -> dict[
         "seconds": time.perf_counter() - t0,
         "node": ray.util.get_node_ip_address(),
         "pid": os.getpid(),
+        "validation": validation,
     }
 
 
@@ -115,6 +152,68 @@ def _write_run(runs_dir: Path, label: str, result: dict[str, Any]) -> Path:
     return dest
 
 
+def _init_ray(address: str | None, num_cpus: int | None) -> None:
+    import ray
+
+    if address:
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(
+            address="local",
+            _node_ip_address="127.0.0.1",
+            include_dashboard=False,
+            num_cpus=num_cpus,
+            log_to_driver=False,
+        )
+
+
+def _inputs(argv: list[str]) -> dict[str, bytes]:
+    """The files a train command line names, read here to be sent with its task."""
+    out = {}
+    for f in _FILE_OPTIONS:
+        if f in argv:
+            path = Path(argv[argv.index(f) + 1])
+            try:
+                out[f] = path.read_bytes()
+            except OSError as e:
+                raise FileNotFoundError(f"{f} {path}: {e.strerror or e}") from e
+    return out
+
+
+def _run_all(
+    runs: list[dict[str, Any]], vg: str, runs_dir: Path, max_retries: int, validate: int | None, log
+) -> dict[str, dict[str, Any]]:
+    """Hands each run (``label`` and ``train_argv``) to Ray and writes the finished folders."""
+    import ray
+
+    task = train_remote(max_retries)
+    pending = {}
+    for run in runs:
+        argv = run["train_argv"]
+        ref = task.options(name=f"vgrasp-train-{run['label']}").remote(vg, argv, _inputs(argv), validate)
+        pending[ref] = run
+    log(f"[vgrasp.ray] {len(pending)} training runs handed to Ray ({ray.cluster_resources().get('CPU', 0):.0f} CPUs)")
+    done: dict[str, dict[str, Any]] = {}
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        run = pending.pop(ready[0])
+        result = ray.get(ready[0])
+        dest = _write_run(runs_dir, run["label"], result)
+        done[run["label"]] = {
+            "node": result["node"],
+            "pid": result["pid"],
+            "seconds": result["seconds"],
+            "sha256": {k: result["sha256"][k] for k in ("policy.json", "checkpoint.json")},
+            "folder": str(dest),
+            "validation": result["validation"],
+        }
+        log(
+            f"[vgrasp.ray] {run['label']} trained on {result['node']} in {result['seconds']:.1f} s "
+            f"({len(done)}/{len(runs)}); policy sha256 {done[run['label']]['sha256']['policy.json'][:12]}"
+        )
+    return done
+
+
 def experiment(
     paper_args: list[str],
     *,
@@ -137,42 +236,9 @@ def experiment(
     plan = json.loads(proc.stdout)
     runs_dir = Path(plan["runs_dir"])
     runs_dir.mkdir(parents=True, exist_ok=True)
-    if address:
-        ray.init(address=address, log_to_driver=False)
-    else:
-        ray.init(
-            address="local",
-            _node_ip_address="127.0.0.1",
-            include_dashboard=False,
-            num_cpus=num_cpus,
-            log_to_driver=False,
-        )
+    _init_ray(address, num_cpus)
     try:
-        task = train_remote(max_retries)
-        pending = {}
-        for run in plan["runs"]:
-            argv = run["train_argv"]
-            inputs = {f: Path(argv[argv.index(f) + 1]).read_bytes() for f in _FILE_OPTIONS if f in argv}
-            ref = task.options(name=f"vgrasp-train-{run['label']}").remote(vg, argv, inputs)
-            pending[ref] = run
-        log(f"[vgrasp.ray] {len(pending)} training runs handed to Ray ({ray.cluster_resources().get('CPU', 0):.0f} CPUs)")
-        done: dict[str, dict[str, Any]] = {}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            run = pending.pop(ready[0])
-            result = ray.get(ready[0])
-            dest = _write_run(runs_dir, run["label"], result)
-            done[run["label"]] = {
-                "node": result["node"],
-                "pid": result["pid"],
-                "seconds": result["seconds"],
-                "sha256": {k: result["sha256"][k] for k in ("policy.json", "checkpoint.json")},
-                "folder": str(dest),
-            }
-            log(
-                f"[vgrasp.ray] {run['label']} trained on {result['node']} in {result['seconds']:.1f} s "
-                f"({len(done)}/{len(plan['runs'])}); policy sha256 {done[run['label']]['sha256']['policy.json'][:12]}"
-            )
+        done = _run_all(plan["runs"], vg, runs_dir, max_retries, None, log)
     finally:
         ray.shutdown()
     proc = subprocess.run([vg, "experiment", "paper", "--reuse", *paper_args])
@@ -181,27 +247,142 @@ def experiment(
     return {"plan": plan, "runs": done}
 
 
+def _value_label(value: str) -> str:
+    return "".join(c if c.isalnum() or c in ".-" else "_" for c in value).strip("_") or "value"
+
+
+def _rank_key(row: dict[str, Any]):
+    """scripts/select_policy.sh's rule: hold, then grasp rate (both higher first), then η."""
+    return (-round(row["hold"], 9), -round(row["grasp_rate"], 9), float("inf") if row["eta"] is None else row["eta"])
+
+
+def sweep(
+    key: str,
+    values: list[str],
+    seeds: list[int],
+    out: str | os.PathLike[str],
+    *,
+    train_args: list[str] = (),
+    episodes: int = 10,
+    address: str | None = None,
+    vgrasp: str | None = None,
+    max_retries: int = 3,
+    num_cpus: int | None = None,
+    log=print,
+) -> dict[str, Any]:
+    """Trains one run per value of the setting ``key`` (``vgrasp train --set KEY=VALUE``) and
+    seed, as Ray tasks, validates each (hold, grasp rate and η over λ 0.5-1.0 on the validation
+    episodes, never a report's) and writes ``OUT/sweep.md`` and ``OUT/sweep.json``: the values
+    ranked by the mean over seeds, as scripts/select_policy.sh ranks runs."""
+    import ray
+
+    if not values or not seeds:
+        raise ValueError("values and seeds: give at least one of each")
+    for bad in ("--set", "--seed", "--out"):
+        if bad in train_args:
+            raise ValueError(f"train_args: {bad} is the sweep's own")
+    vg = find_vgrasp(vgrasp)
+    out = Path(out)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for v in values:
+        for s in seeds:
+            label = f"{_value_label(v)}-s{s}"
+            argv = ["train", *train_args, "--set", f"{key}={v}", "--seed", str(s), "--out", str(runs_dir / label)]
+            runs.append({"label": label, "value": v, "seed": s, "train_argv": argv})
+    # a bad key or value fails here, before any task
+    config = ["--config", train_args[train_args.index("--config") + 1]] if "--config" in train_args else []
+    for v in values:
+        check = subprocess.run([vg, "config", "show", *config, "--set", f"{key}={v}"], capture_output=True, text=True)
+        if check.returncode != 0:
+            raise ValueError(check.stderr.strip().removeprefix("error: "))
+    _init_ray(address, num_cpus)
+    try:
+        done = _run_all(runs, vg, runs_dir, max_retries, episodes, log)
+    finally:
+        ray.shutdown()
+    rows = []
+    for v in values:
+        trials = [done[r["label"]]["validation"] for r in runs if r["value"] == v]
+        etas = [t["eta"] for t in trials if t["eta"] is not None]
+        mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+        std = lambda xs: (sum((x - mean(xs)) ** 2 for x in xs) / len(xs)) ** 0.5  # noqa: E731
+        rows.append({
+            "value": v,
+            "seeds": seeds,
+            "hold": mean([t["hold"] for t in trials]),
+            "hold_std": std([t["hold"] for t in trials]),
+            "grasp_rate": mean([t["grasp_rate"] for t in trials]),
+            "eta": mean(etas) if etas else None,
+            "eta_std": std(etas) if etas else None,
+            "train_seconds": mean([done[r["label"]]["seconds"] for r in runs if r["value"] == v]),
+        })
+    rows.sort(key=_rank_key)
+    pct = lambda x: "–" if x is None else f"{100 * x:.1f}%"  # noqa: E731
+    md = [
+        f"# Sweep of `{key}` over seeds {', '.join(map(str, seeds))}",
+        "",
+        f"Validation: hold, grasp rate and η over λ {VALIDATION_LAMBDAS[0]}-{VALIDATION_LAMBDAS[-1]}, "
+        f"{episodes} episodes each from seed {VALIDATION_SEED} (never a report's episodes); ranked by hold, "
+        "then grasp rate, then η (scripts/select_policy.sh's rule), on the mean over seeds. "
+        "Train time includes the validation.",
+        "",
+        "| rank | value | hold | grasp rate | η | train + validation, s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, r in enumerate(rows, 1):
+        eta = pct(r["eta"]) if r["eta"] is None else f"{100 * r['eta']:.2f} ± {100 * r['eta_std']:.2f}%"
+        md.append(
+            f"| {i} | `{r['value']}` | {pct(r['hold'])} ± {100 * r['hold_std']:.1f} | {pct(r['grasp_rate'])} | {eta} "
+            f"| {r['train_seconds']:.0f} |"
+        )
+    result = {"key": key, "values": values, "seeds": seeds, "ranked": rows, "runs": done}
+    tmp = out / f".sweep.json.tmp{os.getpid()}"
+    tmp.write_text(json.dumps(result, indent=2))
+    os.replace(tmp, out / "sweep.json")
+    tmp = out / f".sweep.md.tmp{os.getpid()}"
+    tmp.write_text("\n".join(md) + "\n")
+    os.replace(tmp, out / "sweep.md")
+    log(f"[vgrasp.ray] wrote {out / 'sweep.md'} and sweep.json; best value {rows[0]['value']}")
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m vgrasp.ray", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--address", help="a running cluster (HOST:PORT); default: a local Ray on 127.0.0.1")
+        q.add_argument("--vgrasp", help="the vgrasp binary, at the same path on every node")
+        q.add_argument("--max-retries", type=int, default=3, help="retries of a task whose worker dies")
+        q.add_argument("--num-cpus", type=int, help="CPUs of the local Ray (default: all)")
+
     e = sub.add_parser("experiment", help="vgrasp experiment paper with its training runs on Ray")
-    e.add_argument("--address", help="a running cluster (HOST:PORT); default: a local Ray on 127.0.0.1")
-    e.add_argument("--vgrasp", help="the vgrasp binary, at the same path on every node")
-    e.add_argument("--max-retries", type=int, default=3, help="retries of a task whose worker dies")
-    e.add_argument("--num-cpus", type=int, help="CPUs of the local Ray (default: all)")
+    common(e)
     e.add_argument("--summary", help="write the runs' nodes, times and digests here (JSON)")
-    e.add_argument("paper_args", nargs=argparse.REMAINDER, help="-- then vgrasp experiment paper's options")
+    e.add_argument("rest", nargs=argparse.REMAINDER, help="-- then vgrasp experiment paper's options")
+    w = sub.add_parser("sweep", help="one setting over values and seeds, ranked by validation")
+    common(w)
+    w.add_argument("--key", required=True, help="the setting's dotted key (vgrasp config show), e.g. ppo.learning-rate")
+    w.add_argument("--values", required=True, nargs="+", help="TOML values, e.g. 1e-4 3e-4 or '[0.5,0.8]'")
+    w.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds (default 1 2 3)")
+    w.add_argument("--episodes", type=int, default=10, help="validation episodes per size (default 10)")
+    w.add_argument("--out", required=True, help="folder for runs/, sweep.md and sweep.json")
+    w.add_argument("rest", nargs=argparse.REMAINDER, help="-- then vgrasp train's options (--config, --steps, ...)")
     a = p.parse_args(argv)
-    rest = a.paper_args[1:] if a.paper_args[:1] == ["--"] else a.paper_args
+    rest = a.rest[1:] if a.rest[:1] == ["--"] else a.rest
+    opts = dict(address=a.address, vgrasp=a.vgrasp, max_retries=a.max_retries, num_cpus=a.num_cpus)
     try:
-        summary = experiment(
-            rest, address=a.address, vgrasp=a.vgrasp, max_retries=a.max_retries, num_cpus=a.num_cpus
-        )
+        if a.command == "experiment":
+            summary = experiment(rest, **opts)
+            if a.summary:
+                Path(a.summary).write_text(json.dumps(summary, indent=2))
+        else:
+            sweep(a.key, a.values, a.seeds, a.out, train_args=rest, episodes=a.episodes, **opts)
     except (FileNotFoundError, ValueError, RuntimeError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
-    if a.summary:
-        Path(a.summary).write_text(json.dumps(summary, indent=2))
     return 0
 
 
