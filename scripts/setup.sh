@@ -92,13 +92,14 @@ else
     echo "$py_sources" >"$PY_STAMP"
 fi
 
-# --- Ray and RLlib, beside .venv -------------------------------------------------------------
+# --- Ray and RLlib (and the MuJoCo anchor's mujoco), beside .venv ----------------------------
 # RLlib 2.60 pins gymnasium 1.2.2 and needs numpy 2; mediapipe 0.10.21 (the pose step) needs
 # numpy < 2. So Ray gets its own environment, `.venv-ray`, whose own packages (ray[rllib],
 # gymnasium 1.2.2, numpy 2, pandas, ...) come first and which reads torch and the vgrasp package
 # from .venv's site-packages through a .pth file (appended to the path, so behind its own).
+# mujoco 4.0.1 (numpy 2 too) is there for examples/python/bench_vec.py's MuJoCo anchor.
 RAY_VENV="$root/.venv-ray"
-RAY_WANT="ray[rllib]==2.60.0 gymnasium==1.2.2"
+RAY_WANT="ray[rllib]==2.60.0 gymnasium==1.2.2 mujoco==4.0.1"
 RAY_STAMP="$RAY_VENV/.vgrasp-ray-v1"
 site_packages="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 if [ -f "$RAY_STAMP" ] && [ "$(cat "$RAY_STAMP")" = "$RAY_WANT $site_packages" ] && [ -x "$RAY_VENV/bin/python" ]; then
