@@ -1,22 +1,6 @@
-//! `vgrasp render`: an offscreen wgpu renderer for episodes, writing a PNG (one frame) or a GIF
-//! (the episode).
-//!
-//! The simulated hand is drawn light grey (palm box, phalanx capsules, fingertip balls), the
-//! reference hand as a slimmer translucent red ghost (fainter where the hand or the object hides
-//! it), the object light blue, and two markers over everything: the fingertip centroid (blue)
-//! and the object's centre of mass (red), with dark rims. A ground with a 1 cm grid and the
-//! hand's and object's shadows on it gives depth. The camera frames the scene by itself (one
-//! framing for a whole GIF).
-//!
-//! [`Renderer`] holds one device (a GPU when there is one, else llvmpipe on the CPU) and is
-//! reused across frames; [`render_png`] and [`render_gif`] render and write atomically.
+//! `vgrasp render`: an episode rendered offscreen (vg-viz's wgpu renderer) to a PNG (one
+//! frame) or a GIF (the episode), written atomically.
 
-mod anim;
-mod draw;
-mod gpu;
-mod mesh;
-
-use std::fmt;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -24,9 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use vg_env::{ObjectKind, SceneState};
-
-pub use draw::Camera;
-pub use gpu::Renderer;
+pub use vg_viz::render::{RenderOptions, Renderer, View, quiet_headless_vulkan};
 
 use crate::fsutil::Staged;
 use vg_train::{Driver, load_policy};
@@ -35,96 +17,7 @@ use vg_train::{EvalCase, RunConfig, evaluate};
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
 
-/// Camera presets, in the hand's directions: the palm is fixed facing down (world `-Z`) with
-/// the object under it; each view looks at the middle of the scene.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum View {
-    /// From beyond the fingertips, 40° round toward the thumb, 20° above (the default).
-    ThreeQuarter,
-    /// From beyond the fingertips back toward the wrist, 8° above.
-    Front,
-    /// From the thumb side, 8° above.
-    Side,
-    /// From straight above (the back of the hand), fingers pointing up the image.
-    Top,
-}
-
-impl fmt::Display for View {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            View::ThreeQuarter => "three-quarter",
-            View::Front => "front",
-            View::Side => "side",
-            View::Top => "top",
-        })
-    }
-}
-
-/// How to render.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RenderOptions {
-    /// Image width, pixels. Default 640.
-    pub width: u32,
-    /// Image height, pixels. Default 480.
-    pub height: u32,
-    /// Camera preset. Default [`View::ThreeQuarter`].
-    pub view: View,
-    /// Draw the reference hand as a red ghost. Default true.
-    pub reference_overlay: bool,
-}
-
-impl Default for RenderOptions {
-    fn default() -> Self {
-        RenderOptions {
-            width: 640,
-            height: 480,
-            view: View::ThreeQuarter,
-            reference_overlay: true,
-        }
-    }
-}
-
-/// A rendered image: rows top to bottom, RGBA, 8 bits sRGB.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Image {
-    /// Width, pixels.
-    pub width: u32,
-    /// Height, pixels.
-    pub height: u32,
-    /// `width * height * 4` bytes.
-    pub rgba: Vec<u8>,
-}
-
-impl Image {
-    /// The image as a PNG file's bytes.
-    pub fn to_png(&self) -> Result<Vec<u8>> {
-        let mut out = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
-            enc.set_color(png::ColorType::Rgba);
-            enc.set_depth(png::BitDepth::Eight);
-            enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-            let mut w = enc.write_header().context("PNG encoder")?;
-            w.write_image_data(&self.rgba).context("PNG encoder")?;
-        }
-        Ok(out)
-    }
-}
-
-impl Renderer {
-    /// Renders `scene` from `camera` at `opts`' size, with the reference ghost if asked.
-    pub fn render(
-        &mut self,
-        scene: &SceneState,
-        camera: &Camera,
-        opts: &RenderOptions,
-    ) -> Result<Image> {
-        let list = draw::DrawList::of(scene, camera, opts.reference_overlay);
-        self.draw(&list, camera, opts.width, opts.height)
-    }
-}
-
-/// What a render took.
+/// What a render took, and where it was written.
 #[derive(Debug, Clone)]
 pub struct RenderStats {
     /// Frames rendered.
@@ -151,13 +44,7 @@ pub fn render_png(
     opts: &RenderOptions,
     dest: &Path,
 ) -> Result<RenderStats> {
-    let camera = Camera::frame(
-        opts.view,
-        std::slice::from_ref(scene),
-        opts.width,
-        opts.height,
-        opts.reference_overlay,
-    );
+    let camera = vg_viz::render::frame_camera(std::slice::from_ref(scene), opts);
     let t = Instant::now();
     let img = renderer.render(scene, &camera, opts)?;
     let render_seconds = t.elapsed().as_secs_f64();
@@ -173,8 +60,8 @@ pub fn render_png(
 }
 
 /// Renders every `every`-th frame of `frames` (the last one always included) with one camera
-/// framing them all, and writes them to `dest` as a looping GIF played at the episode's own
-/// pace, atomically.
+/// framing them all, and writes them to `dest` as a looping GIF ([`vg_viz::render::write_gif`]),
+/// atomically.
 pub fn render_gif(
     renderer: &mut Renderer,
     frames: &[SceneState],
@@ -182,73 +69,21 @@ pub fn render_gif(
     opts: &RenderOptions,
     dest: &Path,
 ) -> Result<RenderStats> {
-    if frames.is_empty() {
-        bail!("no frames to render");
-    }
-    if every == 0 {
-        bail!("--every must be at least 1");
-    }
-    let (w, h) = (opts.width, opts.height);
-    if w > u32::from(u16::MAX) || h > u32::from(u16::MAX) {
-        bail!("image size {w}x{h}: a GIF's sides are at most 65535 pixels");
-    }
-    let mut picks: Vec<usize> = (0..frames.len()).step_by(every).collect();
-    if picks.last() != Some(&(frames.len() - 1)) {
-        picks.push(frames.len() - 1);
-    }
-    // the episode's control step, s (30 Hz by default), times `every`, in hundredths
-    let dt = match frames {
-        [a, b, ..] if b.time > a.time => b.time - a.time,
-        _ => 1.0 / 30.0,
-    };
-    let delay = ((100.0 * dt * every as f64).round() as u16).max(2);
-    let camera = Camera::frame(opts.view, frames, w, h, opts.reference_overlay);
     let write_err = || format!("{}: cannot write", dest.display());
     let staged = Staged::new(dest)?;
     let file = std::fs::File::create(staged.path()).with_context(write_err)?;
-    // the first and last frames (the open hand and the grasp) give the palette
-    let mut render_seconds = 0.0;
-    let mut render = |i: usize, renderer: &mut Renderer| -> Result<Image> {
-        let t = Instant::now();
-        let img = renderer.render(&frames[i], &camera, opts)?;
-        render_seconds += t.elapsed().as_secs_f64();
-        Ok(img)
-    };
-    let (first, last) = (picks[0], picks[picks.len() - 1]);
-    let first_img = render(first, renderer)?;
-    let last_img = if last == first {
-        first_img.clone()
-    } else {
-        render(last, renderer)?
-    };
-    let mut encode_seconds = 0.0;
+    let (mut out, stats) =
+        vg_viz::render::write_gif(renderer, frames, every, opts, BufWriter::new(file))?;
     let t = Instant::now();
-    let mut enc = anim::GifWriter::new(BufWriter::new(file), &[&first_img, &last_img])?;
-    encode_seconds += t.elapsed().as_secs_f64();
-    for &i in &picks {
-        let img = if i == first {
-            first_img.clone()
-        } else if i == last {
-            last_img.clone()
-        } else {
-            render(i, renderer)?
-        };
-        let t = Instant::now();
-        enc.frame(&img, delay).with_context(write_err)?;
-        encode_seconds += t.elapsed().as_secs_f64();
-    }
-    let t = Instant::now();
-    let mut out = enc.finish().with_context(write_err)?;
     out.flush().with_context(write_err)?;
     out.get_ref().sync_all().with_context(write_err)?;
     drop(out);
-    encode_seconds += t.elapsed().as_secs_f64();
-    let path = staged.commit()?;
+    let encode_seconds = stats.encode_seconds + t.elapsed().as_secs_f64();
     Ok(RenderStats {
-        frames: picks.len(),
-        render_seconds,
+        frames: stats.frames,
+        render_seconds: stats.render_seconds,
         encode_seconds,
-        path,
+        path: staged.commit()?,
     })
 }
 
@@ -312,27 +147,6 @@ pub struct RenderArgs {
 enum Format {
     Png,
     Gif,
-}
-
-/// Mesa's Vulkan device-selection layer asks a Wayland compositor which GPU drives the display,
-/// and prints an error when there is no display at all. Headless there is nothing to select, so
-/// the layer is switched off (its own `NODEVICE_SELECT=1`) unless the user set it either way.
-/// Call it first thing in a command, before any thread starts, and before [`Renderer::new`].
-pub fn quiet_headless_vulkan() {
-    let unset = |k: &str| std::env::var_os(k).is_none();
-    if [
-        "XDG_RUNTIME_DIR",
-        "WAYLAND_DISPLAY",
-        "DISPLAY",
-        "NODEVICE_SELECT",
-    ]
-    .into_iter()
-    .all(unset)
-    {
-        // SAFETY: called first in a command, on the main thread, before it or any library starts
-        // another thread (see above), so nothing reads the environment concurrently.
-        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
-    }
 }
 
 /// Runs `vgrasp render`.
