@@ -238,6 +238,11 @@ type F64<'py> = Bound<'py, PyArray1<f64>>;
 struct Env {
     env: GraspEnv,
     action: Vec<f64>,
+    /// Made at the first `render` (a GPU when there is one, else llvmpipe).
+    renderer: Option<vg_viz::render::Renderer>,
+    /// The episode's camera, framed on the first frame rendered after a reset, with the
+    /// options it was framed for.
+    camera: Option<(vg_viz::render::RenderOptions, vg_viz::render::Camera)>,
 }
 
 #[pymethods]
@@ -257,6 +262,8 @@ impl Env {
         Ok(Env {
             env,
             action: vec![0.0; n],
+            renderer: None,
+            camera: None,
         })
     }
 
@@ -292,7 +299,63 @@ impl Env {
     /// Starts an episode: `seed` re-seeds the environment, `None` goes on with its generator.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyArray1<f32>> {
+        self.camera = None;
         PyArray1::from_slice(py, self.env.reset(seed))
+    }
+
+    /// The scene now as an RGB image, `uint8 [height, width, 3]`, from the project's renderer
+    /// (`vgrasp render`'s): the simulated hand, the reference hand as a red ghost
+    /// (`reference_overlay`), the object, the fingertip centroid and the object's centre. The
+    /// camera is framed on the first frame rendered after a reset and kept for the episode.
+    #[pyo3(signature = (width=640, height=480, view="three-quarter", reference_overlay=true))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+        view: &str,
+        reference_overlay: bool,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        if !(1..=8192).contains(&width) || !(1..=8192).contains(&height) {
+            return Err(PyValueError::new_err(format!(
+                "width, height: each 1 to 8192 pixels, got {width}x{height}"
+            )));
+        }
+        let opts = vg_viz::render::RenderOptions {
+            width,
+            height,
+            view: view.parse().map_err(|e| value_error("view", e))?,
+            reference_overlay,
+        };
+        let scene = self
+            .env
+            .scene_state()
+            .ok_or_else(|| PyRuntimeError::new_err("call reset first"))?;
+        if self.camera.as_ref().is_none_or(|(o, _)| *o != opts) {
+            let camera = vg_viz::render::frame_camera(std::slice::from_ref(&scene), &opts);
+            self.camera = Some((opts.clone(), camera));
+        }
+        if self.renderer.is_none() {
+            let r = py
+                .detach(vg_viz::render::Renderer::new)
+                .map_err(|e| PyRuntimeError::new_err(format!("no renderer: {e:#}")))?;
+            self.renderer = Some(r);
+        }
+        let (renderer, (_, camera)) = (
+            self.renderer.as_mut().expect("made above"),
+            self.camera.as_ref().expect("framed above"),
+        );
+        let img = py
+            .detach(|| renderer.render(&scene, camera, &opts))
+            .map_err(|e| PyRuntimeError::new_err(format!("render: {e:#}")))?;
+        let rgb: Vec<u8> = img
+            .rgba
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        PyArray1::from_vec(py, rgb)
+            .reshape([height as usize, width as usize, 3])
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// One control step with a `[-1, 1]` action: `(obs, reward, terminated, truncated, info)`.

@@ -195,3 +195,46 @@ def test_gymnasium_vector_envs_merge_infos_of_grasped_and_failed_episodes():
     assert ep["_eta"].tolist() == [True, False], ep
     assert ep["eta"][0] >= 0.0
     envs.close()
+
+
+def test_rgb_array_frames_come_from_the_project_renderer():
+    env = GraspEnv(render_mode="rgb_array", render_size=(160, 120), lambda_range=(0.75, 0.75))
+    assert env.metadata["render_modes"] == ["rgb_array"]
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (120, 160, 3) and first.dtype == np.uint8
+    # a scene, not a blank: many colours, and the object's light blue among them
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 50
+    blue = (first[..., 2].astype(int) - first[..., 0].astype(int)) > 40
+    assert blue.sum() > 100, blue.sum()
+    for _ in range(env.episode_steps):
+        *_, terminated, truncated, _ = env.step(np.zeros(20, np.float32))
+        if terminated or truncated:
+            break
+    last = env.render()
+    # the hand closed on the object: the image changed, under the same camera
+    assert np.mean(np.abs(last.astype(int) - first.astype(int))) > 1.0
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.render(), first)
+    env.close()
+
+
+def test_render_modes_and_sizes_are_checked():
+    assert GraspEnv().render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        GraspEnv(render_mode="human")
+    with pytest.raises(ValueError, match="render_size"):
+        GraspEnv(render_mode="rgb_array", render_size=(0, 10))
+    with pytest.raises(TypeError, match="render_size"):
+        GraspEnv(render_mode="rgb_array", render_size="big")
+    env = GraspEnv(render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.render()
+
+
+def test_gymnasium_checks_the_rgb_array_env():
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(GraspEnv(render_mode="rgb_array", render_size=(64, 48)), skip_render_check=False)

@@ -86,7 +86,11 @@ class GraspEnv(gym.Env):
         config: a run-config TOML (``vgrasp train --config``'s format: its ``hand`` and
             ``[env]`` are used); default the bundled training settings.
         seed: seeds the first ``reset`` when it is given no seed.
-        render_mode: only ``None`` so far.
+        render_mode: ``None``, or ``"rgb_array"``: ``render()`` returns the scene as a
+            ``uint8 [height, width, 3]`` image from the project's renderer (``vgrasp render``'s:
+            the hand, the reference hand as a red ghost, the object), framed on the first frame
+            after each reset.
+        render_size: ``(width, height)`` of the images, pixels; default ``(640, 480)``.
 
     Observations are ``float32`` (199 values with the bundled settings: Eq. 4-6, palm frame).
     Actions are ``float32`` in ``[-1, 1]``, scaled to the joints' velocity targets (and the
@@ -100,7 +104,7 @@ class GraspEnv(gym.Env):
     ``hold_test()`` runs the 2 s hold test.
     """
 
-    metadata = {"render_modes": [], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -111,10 +115,18 @@ class GraspEnv(gym.Env):
         config: str | os.PathLike[str] | None = None,
         seed: int | None = None,
         render_mode: str | None = None,
+        render_size: Sequence[int] = (640, 480),
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode: {render_mode!r} is not supported (only None)")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: {render_mode!r}; expected None or 'rgb_array'")
+        try:
+            width, height = (int(v) for v in render_size)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"render_size: expected (width, height), got {render_size!r}") from e
+        if not (1 <= width <= 8192 and 1 <= height <= 8192):
+            raise ValueError(f"render_size: each side 1 to 8192 pixels, got {render_size!r}")
         self.render_mode = render_mode
+        self._render_size = (width, height)
         self._env = _vgrasp.Env(
             reference=_path("reference", reference),
             object=_objects(object),
@@ -143,6 +155,17 @@ class GraspEnv(gym.Env):
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.ascontiguousarray(action, dtype=np.float32).reshape(-1)
         return self._env.step(a)
+
+    def render(self) -> np.ndarray | None:
+        """The scene now as ``uint8 [height, width, 3]`` under ``render_mode="rgb_array"``;
+        ``None`` without a render mode."""
+        if self.render_mode is None:
+            return None
+        if not any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "XDG_RUNTIME_DIR")):
+            # headless: Mesa's device-selection layer has no display to ask, and says so
+            os.environ.setdefault("NODEVICE_SELECT", "1")
+        width, height = self._render_size
+        return self._env.render(width, height)
 
     def hold_test(self, seconds: float = 2.0) -> dict[str, Any]:
         """The hold test of the episode that just ended: the support removed, ``seconds`` under

@@ -41,6 +41,19 @@ pub enum View {
     Top,
 }
 
+impl std::str::FromStr for View {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<View> {
+        Ok(match s {
+            "three-quarter" => View::ThreeQuarter,
+            "front" => View::Front,
+            "side" => View::Side,
+            "top" => View::Top,
+            other => bail!("view {other:?}: expected three-quarter, front, side or top"),
+        })
+    }
+}
+
 impl fmt::Display for View {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
