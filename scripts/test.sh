@@ -10,6 +10,11 @@ echo "[test] cargo fmt --check" >&2
 cargo fmt --all --check
 echo "[test] cargo clippy" >&2
 cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "[test] vg-viz's features: MCAP alone compiles no wgpu" >&2
+if cargo tree -p vg-viz --no-default-features --features mcap -e normal --locked | grep -q "wgpu"; then
+    echo "vg-viz --features mcap pulls in wgpu" >&2
+    exit 1
+fi
 echo "[test] cargo doc" >&2
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 echo "[test] cargo test" >&2

@@ -159,9 +159,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
         1000.0 * gif.seconds_per_frame(),
         renderer.adapter()
     );
-    let episodes: Vec<_> = std::iter::once(&run)
-        .map(crate::record::RecordedEpisode::from)
-        .collect();
+    let episodes: Vec<_> = std::iter::once(&run).map(crate::record::episode).collect();
     crate::record::write_mcap(&p("grasp.mcap"), &episodes)?;
 
     println!(

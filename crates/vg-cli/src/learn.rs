@@ -616,10 +616,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
             let label = args.out.display().to_string();
             runs.extend(evaluate(&case, &driver, &label, true)?.1);
         }
-        let episodes: Vec<_> = runs
-            .iter()
-            .map(crate::record::RecordedEpisode::from)
-            .collect();
+        let episodes: Vec<_> = runs.iter().map(crate::record::episode).collect();
         let s = crate::record::write_mcap(path, &episodes)?;
         #[allow(clippy::print_stderr)]
         {
@@ -886,10 +883,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     summary.reference_sha256 = Some(chosen.reference.sha256.clone());
     summary.other_reference = other;
     if let Some(p) = &args.record {
-        let episodes: Vec<_> = recorded
-            .iter()
-            .map(crate::record::RecordedEpisode::from)
-            .collect();
+        let episodes: Vec<_> = recorded.iter().map(crate::record::episode).collect();
         let s = crate::record::write_mcap(p, &episodes)?;
         #[allow(clippy::print_stderr)]
         {

@@ -188,10 +188,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
 
     // 4. record every object's first episode for Foxglove
     step(4, "recording the episodes for Foxglove");
-    let episodes: Vec<_> = recorded
-        .iter()
-        .map(crate::record::RecordedEpisode::from)
-        .collect();
+    let episodes: Vec<_> = recorded.iter().map(crate::record::episode).collect();
     crate::record::write_mcap(&out.join("episodes.mcap"), &episodes)?;
 
     // 5. render the first object's first episode

@@ -1,8 +1,14 @@
 //! Viewing grasp episodes from [`vg_env::SceneState`] snapshots (what
 //! `vg_train::run_episode` records at every control step).
 //!
-//! - [`render`] (feature `render`, on by default): an offscreen wgpu renderer, one frame as an
+//! - [`render`] (feature `render`): an offscreen wgpu renderer, one frame as an
 //!   [`render::Image`] (RGBA) or PNG, a whole episode as a GIF.
+//! - [`mcap`] (feature `mcap`): episodes as an MCAP file for Foxglove's 3D view.
+//! - [`gltf`] (feature `gltf`): an episode or a reference motion as binary glTF 2.0, and the
+//!   BVH skeleton of a hand.
+//!
+//! All three are on by default; an app that wants only the MCAP recording builds with
+//! `default-features = false, features = ["mcap"]` and compiles no wgpu.
 //!
 //! ```no_run
 //! use vg_viz::render::{RenderOptions, Renderer, frame_camera};
@@ -16,5 +22,9 @@
 //! # Ok::<(), anyhow::Error>(())
 //! ```
 
+#[cfg(feature = "gltf")]
+pub mod gltf;
+#[cfg(feature = "mcap")]
+pub mod mcap;
 #[cfg(feature = "render")]
 pub mod render;
