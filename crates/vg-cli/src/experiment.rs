@@ -11,9 +11,9 @@ use serde::Serialize;
 use vg_env::ObjectKind;
 
 use crate::learn::{SettingsArgs, TrainArgs, plot_curves, train};
-use crate::plot::{Curve, PALETTE, Panel, plot_panels};
 use vg_train::{Driver, LoadedPolicy, load_policy};
 use vg_train::{EvalCase, EvalSummary, evaluate};
+use vg_viz::plot::{Curve, PALETTE, Panel, plot_panels};
 
 /// Arguments of `vgrasp experiment paper`.
 #[derive(Debug, Args)]

@@ -427,7 +427,7 @@ pub(crate) fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> 
 /// Draws learning curves (return, Sim, η against env steps; the paper's Fig. 9) of one or more
 /// runs into `out` (PNG or SVG), atomically.
 pub fn plot_curves(runs: &[(String, PathBuf)], title: &str, out: &Path) -> Result<()> {
-    use crate::plot::{Curve, PALETTE, Panel, plot_panels};
+    use vg_viz::plot::{Curve, PALETTE, Panel, plot_panels};
     let cols = [
         ("charts/episodic_return", "episodic return", 1.0),
         ("eval/sim", "Sim (%)", 100.0),

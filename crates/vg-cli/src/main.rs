@@ -8,7 +8,6 @@ mod fsutil;
 mod learn;
 mod onnx;
 mod pipeline;
-mod plot;
 mod plotcmd;
 mod pose;
 mod reconstruct;

@@ -9,9 +9,9 @@ use vg_env::ObjectKind;
 use vg_filter::Motion;
 
 use crate::experiment::{Row, draw_morphology, draw_sweep};
-use crate::plot::{STAGE_COLORS, Series, plot_joints};
 use vg_train::{Driver, load_policy, run_episode};
 use vg_train::{EvalCase, evaluate, hand_spec};
+use vg_viz::plot::{STAGE_COLORS, Series, plot_joints};
 
 /// What to plot.
 #[derive(Debug, Subcommand)]
@@ -232,7 +232,7 @@ fn joints(a: &JointsArgs) -> Result<()> {
         &[
             Series {
                 label: "reference",
-                color: plotters::style::RGBColor(220, 60, 40),
+                color: vg_viz::plot::RGBColor(220, 60, 40),
                 width: 3,
                 motion: &refm,
             },

@@ -16,8 +16,8 @@ use vg_filter::reference::ReferenceFile;
 use vg_recon::{InputOptions, ReconstructConfig};
 
 use crate::fsutil::{Staged, sha256_file};
-use crate::plot::{STAGE_COLORS, Series, plot_joints};
 use crate::pose;
+use vg_viz::plot::{STAGE_COLORS, Series, plot_joints};
 
 pub use vg_recon::is_video;
 

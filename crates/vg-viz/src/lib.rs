@@ -6,8 +6,10 @@
 //! - [`mcap`] (feature `mcap`): episodes as an MCAP file for Foxglove's 3D view.
 //! - [`gltf`] (feature `gltf`): an episode or a reference motion as binary glTF 2.0, and the
 //!   BVH skeleton of a hand.
+//! - [`plot`] (feature `plots`): charts with plotters, PNG or SVG (joint angles per stage, training
+//!   curves, sweeps), with a bundled font.
 //!
-//! All three are on by default; an app that wants only the MCAP recording builds with
+//! All four are on by default; an app that wants only the MCAP recording builds with
 //! `default-features = false, features = ["mcap"]` and compiles no wgpu.
 //!
 //! ```no_run
@@ -26,5 +28,7 @@
 pub mod gltf;
 #[cfg(feature = "mcap")]
 pub mod mcap;
+#[cfg(feature = "plots")]
+pub mod plot;
 #[cfg(feature = "render")]
 pub mod render;

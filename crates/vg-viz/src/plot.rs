@@ -6,6 +6,8 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+/// The colour type of [`Series`] and [`Curve`].
+pub use plotters::style::RGBColor;
 use vg_filter::{JOINT_NAMES, Motion};
 
 static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
