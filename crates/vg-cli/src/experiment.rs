@@ -62,6 +62,76 @@ pub struct PaperArgs {
     /// Ray tasks before it evaluates them here with --reuse.
     #[arg(long)]
     pub plan: bool,
+    /// Train the runs as tasks on a Ray cluster (`HOST:PORT`, or `local` for a Ray on this
+    /// machine), then evaluate them here: `python -m vgrasp.ray experiment` with these same
+    /// options, run by the set-up's `.venv-ray` (or `VGRASP_RAY_PYTHON`).
+    #[arg(long, value_name = "ADDRESS", conflicts_with_all = ["plan", "reuse"])]
+    pub ray: Option<String>,
+}
+
+/// The environment variable naming the Python that runs `vgrasp.ray`.
+const RAY_PYTHON_ENV: &str = "VGRASP_RAY_PYTHON";
+
+/// `VGRASP_RAY_PYTHON`, else the first `.venv-ray/bin/python` walking up from the executable's
+/// folder, then from the current folder.
+fn ray_python() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os(RAY_PYTHON_ENV).filter(|p| !p.is_empty()) {
+        return Ok(PathBuf::from(p));
+    }
+    let exe = std::env::current_exe().ok();
+    let starts = exe
+        .as_deref()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .into_iter()
+        .chain(std::env::current_dir().ok());
+    for start in starts {
+        for dir in start.ancestors() {
+            let p = dir.join(".venv-ray/bin/python");
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    anyhow::bail!(
+        "--ray: no Python with Ray (scripts/setup.sh makes .venv-ray; or set {RAY_PYTHON_ENV})"
+    )
+}
+
+/// `experiment paper --ray ADDRESS`: hands the command line, less `--ray`, to `vgrasp.ray`.
+fn paper_on_ray(address: &str) -> Result<()> {
+    let argv: Vec<String> = std::env::args().collect();
+    let at = argv
+        .iter()
+        .position(|a| a == "paper")
+        .context("--ray: the command line has no `paper`")?;
+    let mut rest = Vec::new();
+    let mut it = argv[at + 1..].iter();
+    while let Some(a) = it.next() {
+        if a == "--ray" {
+            it.next();
+        } else if !a.starts_with("--ray=") {
+            rest.push(a.clone());
+        }
+    }
+    let python = ray_python()?;
+    let exe = std::env::current_exe().context("--ray: the vgrasp executable's path")?;
+    let mut cmd = std::process::Command::new(&python);
+    cmd.args(["-m", "vgrasp.ray", "experiment", "--vgrasp"])
+        .arg(&exe);
+    if address != "local" {
+        cmd.args(["--address", address]);
+    }
+    cmd.arg("--").args(&rest);
+    let status = cmd
+        .status()
+        .with_context(|| format!("--ray: cannot run {}", python.display()))?;
+    anyhow::ensure!(
+        status.success(),
+        "--ray: {} -m vgrasp.ray experiment failed ({status})",
+        python.display()
+    );
+    Ok(())
 }
 
 /// One training run of the experiment.
@@ -265,6 +335,9 @@ const MODES: [(&str, &str, &str); 5] = [
 
 /// Runs `vgrasp experiment paper`.
 pub fn paper(args: &PaperArgs, progress: bool) -> Result<()> {
+    if let Some(address) = &args.ray {
+        return paper_on_ray(address);
+    }
     let start = Instant::now();
     let runs_dir = args.runs.clone().unwrap_or_else(|| args.out.join("runs"));
     let planned = planned_runs(args);

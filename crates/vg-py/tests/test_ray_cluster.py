@@ -168,3 +168,16 @@ def test_a_sweep_of_an_unknown_setting_fails_before_any_task(cluster, tmp_path):
     assert proc.returncode == 1
     assert "--set ppo.lerning-rate: no such setting" in proc.stderr, proc.stderr
     assert not (tmp_path / "s" / "sweep.md").exists()
+
+
+def test_vgrasp_experiment_paper_ray_runs_the_same_on_the_cluster(cluster):
+    out = cluster["tmp"] / "cli"
+    proc = subprocess.run(
+        [cluster["vgrasp"], "experiment", "paper", "--ray", cluster["address"], "--no-ablation", "--steps",
+         "1000", "--episodes", "1", "--out", str(out)],
+        env=cluster["env"], capture_output=True, text=True, timeout=400,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "1 training runs handed to Ray" in proc.stdout + proc.stderr
+    assert (out / "runs" / "ours" / "policy.json").is_file()
+    assert "Table 3" in (out / "results.md").read_text()
