@@ -30,7 +30,7 @@ use vg_viz::gltf::{HandAnimation, hand_glb, skeleton_of};
 use crate::fsutil::Staged;
 use crate::learn::load_reference;
 use vg_train::load_policy;
-use vg_train::{EvalCase, evaluate, hand_spec};
+use vg_train::{evaluate, hand_spec};
 
 /// Arguments of `vgrasp export`.
 #[derive(Debug, Args)]
@@ -132,17 +132,7 @@ fn source(args: &ExportArgs) -> Result<Source> {
     let spec = hand_spec(&hand)?;
     let kind: ObjectKind = args.episode.object.parse()?;
     let driver = loaded.driver();
-    // the episode `vgrasp eval --episodes 1` runs with the same settings
-    let case = EvalCase {
-        env: &cfg.env,
-        hand: &hand,
-        reference: &reference,
-        kind,
-        lambda: args.episode.lambda,
-        jitter: args.episode.jitter,
-        episodes: 1,
-        seed: args.episode.seed,
-    };
+    let case = args.episode.one_episode(&cfg.env, &hand, &reference, kind);
     let label = loaded.path.display().to_string();
     let (_, runs) = evaluate(&case, &driver, &label, true)?;
     let run = runs.into_iter().next().context("one episode")?;

@@ -726,6 +726,29 @@ pub struct EpisodeArgs {
     pub jitter: f64,
 }
 
+impl EpisodeArgs {
+    /// The one episode these options ask for (render and export show it): the one `vgrasp eval
+    /// --episodes 1` runs with the same settings.
+    pub fn one_episode<'a>(
+        &self,
+        env: &'a vg_env::EnvConfig,
+        hand: &'a str,
+        reference: &'a Motion,
+        kind: ObjectKind,
+    ) -> EvalCase<'a> {
+        EvalCase {
+            env,
+            hand,
+            reference,
+            kind,
+            lambda: self.lambda,
+            jitter: self.jitter,
+            episodes: 1,
+            seed: self.seed,
+        }
+    }
+}
+
 /// One line of an evaluation's means.
 fn summary_line(s: &EvalSummary) -> String {
     format!(

@@ -12,7 +12,7 @@ pub use vg_viz::render::{RenderOptions, Renderer, View, quiet_headless_vulkan};
 
 use crate::fsutil::Staged;
 use vg_train::{Driver, load_policy};
-use vg_train::{EvalCase, RunConfig, evaluate};
+use vg_train::{RunConfig, evaluate};
 
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
@@ -237,17 +237,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let t = Instant::now();
     let mut renderer = Renderer::new()?;
     let init = t.elapsed().as_secs_f64();
-    // the episode `vgrasp eval --episodes 1` runs with the same settings
-    let case = EvalCase {
-        env: &cfg.env,
-        hand: &hand,
-        reference: &reference,
-        kind,
-        lambda: args.episode.lambda,
-        jitter: args.episode.jitter,
-        episodes: 1,
-        seed: args.episode.seed,
-    };
+    let case = args.episode.one_episode(&cfg.env, &hand, &reference, kind);
     let (_, runs) = evaluate(&case, &driver, &source, true)?;
     let episode = runs.into_iter().next().context("one episode")?;
     let frames = &episode.frames;
