@@ -238,3 +238,50 @@ def test_gymnasium_checks_the_rgb_array_env():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(GraspEnv(render_mode="rgb_array", render_size=(64, 48)), skip_render_check=False)
+
+
+def test_the_gil_is_released_while_the_pool_steps():
+    """Python keeps running while GraspVectorEnv steps on its Rust threads: a thread stepping
+    the pool back to back leaves the main thread most of its pace (were the GIL held through a
+    step, the main thread would run only in the gaps between steps)."""
+    import threading
+    import time
+
+    envs = GraspVectorEnv(16, threads=1, seed=0)
+    envs.reset(seed=0)
+    act = np.zeros((16, 20), np.float32)
+
+    def count(seconds: float, busy=None) -> float:
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds and (busy is None or busy.is_alive()):
+            n += 1
+        return n / (time.perf_counter() - t0)
+
+    alone = count(0.3)
+    steps = []
+
+    def step_back_to_back():
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 0.6:
+            envs.step(act)
+            steps.append(1)
+
+    def during(target) -> float:
+        worker = threading.Thread(target=target)
+        worker.start()
+        time.sleep(0.01)
+        rate = count(0.5, worker)
+        worker.join()
+        return rate
+
+    def hold_the_gil():
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 0.6:
+            sum(range(2_000_000))  # a C loop that keeps the GIL, as a step holding it would
+
+    stepping, holding = during(step_back_to_back), during(hold_the_gil)
+    envs.close()
+    assert len(steps) > 10, len(steps)
+    # the measure tells the two apart: holding the GIL leaves the main thread a few percent
+    assert holding < 0.25 * alone, (holding, alone)
+    assert stepping > 0.25 * alone, (stepping, alone, len(steps))
