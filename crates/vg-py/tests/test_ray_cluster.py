@@ -1,8 +1,10 @@
 """vgrasp.ray on a real local Ray cluster of two nodes: ``experiment paper``'s training runs as
 Ray tasks, then the same with one worker killed mid-run (Ray retries its task).
 
-The cluster is started with ``ray start`` (a head and a second node, one CPU each), with token
-authentication and a random token, its files in a short temporary folder, and stopped at the end.
+The cluster is started with ``ray start`` (a head and a second node, one CPU each) inside a
+network namespace with only the loopback interface (``loopback.py``), with token authentication
+and a random token, its files in a short temporary folder, and stopped at the end; the test
+checks that every port it listens on is a loopback one.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import time
 from pathlib import Path
 
 import pytest
+from loopback import loopback_only
 
 ROOT = Path(__file__).resolve().parents[3]
 RAY_BIN = ROOT / ".venv-ray" / "bin"
@@ -50,27 +53,38 @@ def cluster():
     port = free_port()
     address = f"127.0.0.1:{port}"
     ray = str(RAY_BIN / "ray")
+    with loopback_only() as netns:
 
-    def run(*args, timeout=120):
-        return subprocess.run([ray, *args], env=env, capture_output=True, text=True, timeout=timeout)
+        def run(*args, timeout=120):
+            return subprocess.run([*netns, ray, *args], env=env, capture_output=True, text=True, timeout=timeout)
 
-    try:
-        head = run("start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "1",
-                   "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", f"{tmp}/ray")
-        assert head.returncode == 0, head.stderr[-3000:]
-        node = run("start", "--address", address, "--node-ip-address", "127.0.0.1", "--num-cpus", "1",
-                   "--disable-usage-stats")
-        assert node.returncode == 0, node.stderr[-3000:]
-        yield {"python": str(python), "vgrasp": str(vgrasp_bin), "env": env, "address": address, "tmp": Path(tmp)}
-    finally:
-        run("stop", "--force", timeout=60)
-        shutil.rmtree(tmp, ignore_errors=True)
+        try:
+            head = run("start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus",
+                       "1", "--include-dashboard=false", "--disable-usage-stats", "--temp-dir", f"{tmp}/ray")
+            assert head.returncode == 0, head.stderr[-3000:]
+            node = run("start", "--address", address, "--node-ip-address", "127.0.0.1", "--num-cpus", "1",
+                       "--disable-usage-stats")
+            assert node.returncode == 0, node.stderr[-3000:]
+            yield {"python": str(python), "vgrasp": str(vgrasp_bin), "env": env, "address": address,
+                   "tmp": Path(tmp), "netns": netns}
+        finally:
+            run("stop", "--force", timeout=60)
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def test_the_cluster_listens_on_loopback_only(cluster):
+    if not cluster["netns"]:
+        pytest.skip("not root: no loopback-only namespace here (CI makes one)")
+    ss = subprocess.run([*cluster["netns"], "ss", "-ltnH"], capture_output=True, text=True, check=True).stdout
+    ports = [line.split()[3] for line in ss.splitlines() if line.strip()]
+    assert ports, ss
+    assert all(p.startswith(("127.0.0.1:", "[::ffff:127.0.0.1]:", "[::1]:")) for p in ports), ports
 
 
 def experiment(cluster, out: Path, steps: int) -> subprocess.Popen:
     summary = out.with_suffix(".summary.json")
     return subprocess.Popen(
-        [cluster["python"], "-m", "vgrasp.ray", "experiment", "--address", cluster["address"],
+        [*cluster["netns"], cluster["python"], "-m", "vgrasp.ray", "experiment", "--address", cluster["address"],
          "--vgrasp", cluster["vgrasp"], "--summary", str(summary), "--",
          "--no-ablation", "--more-seeds", "2", "--steps", str(steps), "--episodes", "1", "--out", str(out)],
         env=cluster["env"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -140,8 +154,8 @@ def test_a_killed_worker_s_task_is_retried_and_the_experiment_finishes(cluster):
 def test_a_sweep_of_one_setting_is_ranked_by_validation(cluster):
     out = cluster["tmp"] / "sweep"
     proc = subprocess.run(
-        [cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"], "--vgrasp",
-         cluster["vgrasp"], "--key", "ppo.learning-rate", "--values", "1e-4", "3e-4", "--seeds", "1",
+        [*cluster["netns"], cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"],
+         "--vgrasp", cluster["vgrasp"], "--key", "ppo.learning-rate", "--values", "1e-4", "3e-4", "--seeds", "1",
          "--episodes", "1", "--out", str(out), "--", "--steps", "1000"],
         env=cluster["env"], capture_output=True, text=True, timeout=400,
     )
@@ -161,8 +175,8 @@ def test_a_sweep_of_one_setting_is_ranked_by_validation(cluster):
 
 def test_a_sweep_of_an_unknown_setting_fails_before_any_task(cluster, tmp_path):
     proc = subprocess.run(
-        [cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"], "--vgrasp",
-         cluster["vgrasp"], "--key", "ppo.lerning-rate", "--values", "1", "--seeds", "1", "--out", str(tmp_path / "s")],
+        [*cluster["netns"], cluster["python"], "-m", "vgrasp.ray", "sweep", "--address", cluster["address"],
+         "--vgrasp", cluster["vgrasp"], "--key", "ppo.lerning-rate", "--values", "1", "--seeds", "1", "--out", str(tmp_path / "s")],
         env=cluster["env"], capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 1
@@ -173,7 +187,7 @@ def test_a_sweep_of_an_unknown_setting_fails_before_any_task(cluster, tmp_path):
 def test_vgrasp_experiment_paper_ray_runs_the_same_on_the_cluster(cluster):
     out = cluster["tmp"] / "cli"
     proc = subprocess.run(
-        [cluster["vgrasp"], "experiment", "paper", "--ray", cluster["address"], "--no-ablation", "--steps",
+        [*cluster["netns"], cluster["vgrasp"], "experiment", "paper", "--ray", cluster["address"], "--no-ablation", "--steps",
          "1000", "--episodes", "1", "--out", str(out)],
         env=cluster["env"], capture_output=True, text=True, timeout=400,
     )

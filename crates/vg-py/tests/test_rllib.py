@@ -15,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from loopback import loopback_only
 
 ROOT = Path(__file__).resolve().parents[3]
 RAY_PYTHON = ROOT / ".venv-ray" / "bin" / "python"
@@ -36,14 +37,16 @@ def test_rllib_ppo_trains_two_iterations_on_two_env_runners(tmp_path):
     # bytes), removed after the test
     ray_tmp = tempfile.mkdtemp(prefix="vgray-", dir="/tmp")
     env["RAY_TMPDIR"] = ray_tmp
-    proc = subprocess.run(
-        [str(ray_python()), str(EXAMPLE), "--iterations", "2", "--json", str(out)],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=420,
-    )
+    # Ray on loopback only (loopback.py)
+    with loopback_only() as netns:
+        proc = subprocess.run(
+            [*netns, str(ray_python()), str(EXAMPLE), "--iterations", "2", "--json", str(out)],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=420,
+        )
     shutil.rmtree(ray_tmp, ignore_errors=True)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     r = json.loads(out.read_text())
