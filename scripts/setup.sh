@@ -3,7 +3,8 @@
 #
 # Installs:
 #   - Debian packages: mesa-vulkan-drivers + libvulkan1 (llvmpipe Vulkan for the wgpu renderer on
-#     CPU-only machines); skipped when already present.
+#     CPU-only machines) and iproute2 (`ip netns`: the Ray tests' loopback-only namespace);
+#     skipped when already present.
 #   - A Python environment in `.venv/` with torch==2.13.0 (the libtorch that tch 0.26 links
 #     against) and mediapipe==0.10.21 (the `vgrasp pose` sidecar; its hand models ship in the wheel),
 #     and the Python package's tooling and test dependencies (maturin, gymnasium,
@@ -30,7 +31,7 @@ log() { printf '[setup] %s\n' "$*" >&2; }
 
 # --- Debian packages -------------------------------------------------------------------------
 need_apt=()
-for pkg in mesa-vulkan-drivers libvulkan1; do
+for pkg in mesa-vulkan-drivers libvulkan1 iproute2; do
     if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed"; then
         need_apt+=("$pkg")
     fi
