@@ -183,22 +183,11 @@ where
 }
 
 fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
-    let mut cfg = match &args.config {
+    let cfg = match &args.config {
         Some(p) => ReconstructConfig::read(p)?,
         None => ReconstructConfig::default(),
-    };
-    if let Some(w) = args.windows {
-        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Count(w);
     }
-    if let Some(w) = args.window_frames {
-        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Frames(w);
-    }
-    if let Some(b) = args.budget {
-        cfg.cmaes.max_evals_per_problem = b;
-    }
-    if let Some(s) = args.seed {
-        cfg.cmaes.seed = s;
-    }
+    .with_cmaes_overrides(args.windows, args.window_frames, args.budget, args.seed);
     cfg.validate()?;
     Ok(cfg)
 }
@@ -218,13 +207,13 @@ fn input_options(args: &ReconstructArgs) -> InputOptions {
 }
 
 /// Reads the input; a video goes through the pose sidecar first (its keypoints are kept with
-/// `--keypoints-out`).
+/// `--keypoints-out`, and the details record the pose step's figures).
 fn read_input(
     args: &ReconstructArgs,
     opts: &InputOptions,
     progress: bool,
     staged: &mut Vec<Staged>,
-) -> Result<(vg_recon::RawInput, serde_json::Value)> {
+) -> Result<vg_recon::RawInput> {
     let path = &args.input;
     if !path.is_file() {
         bail!("{}: no such file", path.display());
@@ -234,7 +223,7 @@ fn read_input(
         None => vg_recon::detect_format(path)?,
     };
     if format != vg_recon::InputFormat::Video {
-        return Ok((vg_recon::read_input(path, opts)?, serde_json::Value::Null));
+        return vg_recon::read_input(path, opts);
     }
     if opts.object_track.is_some() {
         bail!(
@@ -266,8 +255,8 @@ fn read_input(
     if args.keypoints_out.is_some() {
         staged.push(stage);
     }
-    let pose = serde_json::json!({"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds});
-    Ok((input, pose))
+    input.details = serde_json::json!({"pose": {"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds}});
+    Ok(input)
 }
 
 /// Runs `vgrasp reconstruct`.
@@ -280,7 +269,7 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     // Check the destinations before the work.
     let mut staged: Vec<Staged> = Vec::new();
     let t0 = Instant::now();
-    let (input, pose) = read_input(args, &opts, progress, &mut staged)?;
+    let input = read_input(args, &opts, progress, &mut staged)?;
     for n in &input.notes {
         log::warn!("{n}");
     }
@@ -310,24 +299,9 @@ pub fn run(args: &ReconstructArgs, progress: bool) -> Result<()> {
     rec.reports[0].seconds = read_seconds;
     let (last_stage, result) = rec.result();
 
-    let mut details = input.details.clone();
-    if !pose.is_null() {
-        details = serde_json::json!({"pose": pose});
-    }
-    let provenance = serde_json::json!({
-        "input": {
-            "path": args.input.display().to_string(),
-            "sha256": sha256_file(&args.input)?,
-            "format": input.format,
-            "details": details,
-        },
-        "stage": last_stage.name(),
-        "hand": args.hand,
-        "mirrored": args.mirrored,
-        "config": cfg,
-        "versions": {"vgrasp": env!("CARGO_PKG_VERSION"), "reference-schema": vg_filter::reference::VERSION},
-        "notes": input.notes,
-    });
+    let mut provenance = vg_recon::provenance(&input, &opts, last_stage, &cfg);
+    provenance["input"]["sha256"] = sha256_file(&args.input)?.into();
+    provenance["mirrored"] = args.mirrored.into();
     let reference = ReferenceFile::new(result, last_stage.name(), provenance);
     staged.push(Staged::with_bytes(
         &args.output,

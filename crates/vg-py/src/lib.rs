@@ -783,24 +783,13 @@ fn reconstruct<'py>(
         end: time_arg("end", end.as_ref())?,
         fps_out,
     };
-    let mut cfg = match &config {
+    let cfg = match &config {
         Some(p) => {
             ReconstructConfig::read(p).map_err(|e| value_error("config", format!("{e:#}")))?
         }
         None => ReconstructConfig::default(),
-    };
-    if let Some(w) = windows {
-        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Count(w);
     }
-    if let Some(w) = window_frames {
-        cfg.cmaes.windows = vg_cmaes::trajectory::WindowSpec::Frames(w);
-    }
-    if let Some(b) = budget {
-        cfg.cmaes.max_evals_per_problem = b;
-    }
-    if let Some(s) = seed {
-        cfg.cmaes.seed = s;
-    }
+    .with_cmaes_overrides(windows, window_frames, budget, seed);
     let input =
         vg_recon::read_input(&path, &opts).map_err(|e| value_error("path", format!("{e:#}")))?;
     let raw = input
@@ -810,19 +799,8 @@ fn reconstruct<'py>(
         .detach(|| vg_recon::reconstruct(raw, &cfg, until, |_, _| {}))
         .map_err(|e| value_error("settings", format!("{e:#}")))?;
     let (last, result) = rec.result();
-    let provenance = serde_json::json!({
-        "input": {
-            "path": path.display().to_string(),
-            "format": input.format,
-            "details": input.details,
-        },
-        "stage": last.name(),
-        "hand": hand,
-        "config": cfg,
-        "versions": {"vgrasp": env!("CARGO_PKG_VERSION"), "reference-schema": vg_filter::reference::VERSION},
-        "notes": input.notes,
-        "made-by": "vgrasp.reconstruct (Python)",
-    });
+    let mut provenance = vg_recon::provenance(&input, &opts, last, &cfg);
+    provenance["made-by"] = "vgrasp.reconstruct (Python)".into();
     let out = PyDict::new(py);
     let stages = PyDict::new(py);
     for (s, m) in &rec.stages {

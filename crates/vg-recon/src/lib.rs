@@ -109,6 +109,32 @@ impl ReconstructConfig {
         Ok(cfg)
     }
 
+    /// The CMA-ES options a command line or a caller gives over the settings: a number of
+    /// windows or a window length in frames (the last given wins), evaluations per window
+    /// problem, and the seed.
+    pub fn with_cmaes_overrides(
+        mut self,
+        windows: Option<usize>,
+        window_frames: Option<usize>,
+        budget: Option<u64>,
+        seed: Option<u64>,
+    ) -> Self {
+        use vg_cmaes::trajectory::WindowSpec;
+        if let Some(w) = windows {
+            self.cmaes.windows = WindowSpec::Count(w);
+        }
+        if let Some(w) = window_frames {
+            self.cmaes.windows = WindowSpec::Frames(w);
+        }
+        if let Some(b) = budget {
+            self.cmaes.max_evals_per_problem = b;
+        }
+        if let Some(s) = seed {
+            self.cmaes.seed = s;
+        }
+        self
+    }
+
     /// Checks both sections.
     pub fn validate(&self) -> Result<()> {
         self.clip.validate().context("clip")?;
@@ -188,6 +214,28 @@ impl Reconstruction {
             .find(|(s, _)| *s == stage)
             .map(|(_, m)| m)
     }
+}
+
+/// How a reference was made, for its file's `provenance`: the input (path, format, what the
+/// reader found), the stage, the hand, the settings, the versions and the reader's notes.
+pub fn provenance(
+    input: &RawInput,
+    opts: &InputOptions,
+    stage: Stage,
+    cfg: &ReconstructConfig,
+) -> serde_json::Value {
+    serde_json::json!({
+        "input": {
+            "path": input.path.display().to_string(),
+            "format": input.format,
+            "details": input.details,
+        },
+        "stage": stage.name(),
+        "hand": opts.hand,
+        "config": cfg,
+        "versions": {"vgrasp": env!("CARGO_PKG_VERSION"), "reference-schema": vg_filter::reference::VERSION},
+        "notes": input.notes,
+    })
 }
 
 fn flat(m: &Motion) -> Vec<f64> {
