@@ -78,24 +78,15 @@ fn ray_python() -> Result<PathBuf> {
     if let Some(p) = std::env::var_os(RAY_PYTHON_ENV).filter(|p| !p.is_empty()) {
         return Ok(PathBuf::from(p));
     }
-    let exe = std::env::current_exe().ok();
-    let starts = exe
-        .as_deref()
-        .and_then(Path::parent)
-        .map(Path::to_path_buf)
-        .into_iter()
-        .chain(std::env::current_dir().ok());
-    for start in starts {
-        for dir in start.ancestors() {
-            let p = dir.join(".venv-ray/bin/python");
-            if p.is_file() {
-                return Ok(p);
-            }
-        }
-    }
-    anyhow::bail!(
-        "--ray: no Python with Ray (scripts/setup.sh makes .venv-ray; or set {RAY_PYTHON_ENV})"
+    crate::pose::find_up(
+        &crate::pose::search_starts(),
+        Path::new(".venv-ray/bin/python"),
     )
+    .with_context(|| {
+        format!(
+            "--ray: no Python with Ray (scripts/setup.sh makes .venv-ray; or set {RAY_PYTHON_ENV})"
+        )
+    })
 }
 
 /// `experiment paper --ray ADDRESS`: hands the command line, less `--ray`, to `vgrasp.ray`.

@@ -273,12 +273,28 @@ pub fn run_pose(
 /// running executable's folder (a `target/` inside the checkout); the same walking up from the
 /// current folder; else `python3` from `PATH`.
 pub fn find_python() -> PathBuf {
+    find_python_from(std::env::var_os(PYTHON_ENV), &search_starts())
+}
+
+/// The folders to look for a checkout's virtual environments from, in order: the running
+/// executable's folder (a `target/` inside the checkout), then the current folder.
+pub fn search_starts() -> Vec<PathBuf> {
     let exe_dir = std::env::current_exe()
         .ok()
         .and_then(|p| p.parent().map(Path::to_path_buf));
-    let cwd = std::env::current_dir().ok();
-    let starts: Vec<PathBuf> = exe_dir.into_iter().chain(cwd).collect();
-    find_python_from(std::env::var_os(PYTHON_ENV), &starts)
+    exe_dir
+        .into_iter()
+        .chain(std::env::current_dir().ok())
+        .collect()
+}
+
+/// The first `rel` that is a file, walking up from each of `starts` in turn.
+pub fn find_up(starts: &[PathBuf], rel: &Path) -> Option<PathBuf> {
+    starts
+        .iter()
+        .flat_map(|s| s.ancestors())
+        .map(|dir| dir.join(rel))
+        .find(|p| p.is_file())
 }
 
 /// [`find_python`] with its inputs given: the value of `VGRASP_PYTHON` and the folders to walk up
@@ -287,15 +303,7 @@ fn find_python_from(env: Option<OsString>, starts: &[PathBuf]) -> PathBuf {
     if let Some(p) = env.filter(|p| !p.is_empty()) {
         return PathBuf::from(p);
     }
-    for start in starts {
-        for dir in start.ancestors() {
-            let candidate = dir.join(venv_python());
-            if candidate.is_file() {
-                return candidate;
-            }
-        }
-    }
-    PathBuf::from("python3")
+    find_up(starts, venv_python()).unwrap_or_else(|| PathBuf::from("python3"))
 }
 
 /// Where a virtual environment keeps its interpreter, relative to the folder holding `.venv`.
