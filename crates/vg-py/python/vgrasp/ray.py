@@ -37,7 +37,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from statistics import fmean, pstdev
 from typing import Any
+
+from vgrasp.validation import LAMBDAS, SEED, rank_key, validate
 
 __all__ = ["experiment", "find_vgrasp", "main", "sweep", "train_remote"]
 
@@ -57,34 +60,6 @@ def find_vgrasp(given: str | None = None) -> str:
 
 def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
-
-
-# the validation rule of scripts/select_policy.sh: sizes and episode seeds never used by a report
-VALIDATION_LAMBDAS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-VALIDATION_SEED = 2000
-
-
-def _validate(vgrasp: str, run: Path, episodes: int) -> dict[str, Any]:
-    """The run's validation figures: hold, grasp rate and η over λ 0.5-1.0 (seeds 2000-...)."""
-    rows = []
-    for lam in VALIDATION_LAMBDAS:
-        proc = subprocess.run(
-            [vgrasp, "eval", "-q", "--run", str(run), "--lambda", str(lam), "--seed", str(VALIDATION_SEED),
-             "--episodes", str(episodes), "--json"],
-            capture_output=True, text=True,
-        )
-        if proc.returncode != 0:
-            raise RuntimeError(f"vgrasp eval --lambda {lam} failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
-        rows.append(json.loads(proc.stdout))
-    etas = [r["eta"] for r in rows if r["eta"] is not None]
-    return {
-        "hold": sum(r["hold_success"] for r in rows) / len(rows),
-        "grasp_rate": sum(r["grasp_rate"] for r in rows) / len(rows),
-        # over the sizes where some episode grasped; None when none did
-        "eta": sum(etas) / len(etas) if etas else None,
-        "per_lambda": [{"lambda": lam, "hold": r["hold_success"], "grasp_rate": r["grasp_rate"], "eta": r["eta"]}
-                       for lam, r in zip(VALIDATION_LAMBDAS, rows)],
-    }
 
 
 def _train_task(
@@ -109,7 +84,7 @@ def _train_task(
         if proc.returncode != 0:
             raise RuntimeError(f"vgrasp {' '.join(argv)} failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
         if validate_episodes:
-            validation = _validate(vgrasp, out, validate_episodes)
+            validation = validate(vgrasp, out, validate_episodes)
         files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     return {
         "files": files,
@@ -181,7 +156,7 @@ def _inputs(argv: list[str]) -> dict[str, bytes]:
 
 
 def _run_all(
-    runs: list[dict[str, Any]], vg: str, runs_dir: Path, max_retries: int, validate: int | None, log
+    runs: list[dict[str, Any]], vg: str, runs_dir: Path, max_retries: int, validate_episodes: int | None, log
 ) -> dict[str, dict[str, Any]]:
     """Hands each run (``label`` and ``train_argv``) to Ray and writes the finished folders."""
     import ray
@@ -190,7 +165,7 @@ def _run_all(
     pending = {}
     for run in runs:
         argv = run["train_argv"]
-        ref = task.options(name=f"vgrasp-train-{run['label']}").remote(vg, argv, _inputs(argv), validate)
+        ref = task.options(name=f"vgrasp-train-{run['label']}").remote(vg, argv, _inputs(argv), validate_episodes)
         pending[ref] = run
     log(f"[vgrasp.ray] {len(pending)} training runs handed to Ray ({ray.cluster_resources().get('CPU', 0):.0f} CPUs)")
     done: dict[str, dict[str, Any]] = {}
@@ -251,11 +226,6 @@ def _value_label(value: str) -> str:
     return "".join(c if c.isalnum() or c in ".-" else "_" for c in value).strip("_") or "value"
 
 
-def _rank_key(row: dict[str, Any]):
-    """scripts/select_policy.sh's rule: hold, then grasp rate (both higher first), then η."""
-    return (-round(row["hold"], 9), -round(row["grasp_rate"], 9), float("inf") if row["eta"] is None else row["eta"])
-
-
 def sweep(
     key: str,
     values: list[str],
@@ -306,25 +276,24 @@ def sweep(
     for v in values:
         trials = [done[r["label"]]["validation"] for r in runs if r["value"] == v]
         etas = [t["eta"] for t in trials if t["eta"] is not None]
-        mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
-        std = lambda xs: (sum((x - mean(xs)) ** 2 for x in xs) / len(xs)) ** 0.5  # noqa: E731
+        holds = [t["hold"] for t in trials]
         rows.append({
             "value": v,
             "seeds": seeds,
-            "hold": mean([t["hold"] for t in trials]),
-            "hold_std": std([t["hold"] for t in trials]),
-            "grasp_rate": mean([t["grasp_rate"] for t in trials]),
-            "eta": mean(etas) if etas else None,
-            "eta_std": std(etas) if etas else None,
-            "train_seconds": mean([done[r["label"]]["seconds"] for r in runs if r["value"] == v]),
+            "hold": fmean(holds),
+            "hold_std": pstdev(holds),
+            "grasp_rate": fmean(t["grasp_rate"] for t in trials),
+            "eta": fmean(etas) if etas else None,
+            "eta_std": pstdev(etas) if etas else None,
+            "train_seconds": fmean(done[r["label"]]["seconds"] for r in runs if r["value"] == v),
         })
-    rows.sort(key=_rank_key)
+    rows.sort(key=rank_key)
     pct = lambda x: "–" if x is None else f"{100 * x:.1f}%"  # noqa: E731
     md = [
         f"# Sweep of `{key}` over seeds {', '.join(map(str, seeds))}",
         "",
-        f"Validation: hold, grasp rate and η over λ {VALIDATION_LAMBDAS[0]}-{VALIDATION_LAMBDAS[-1]}, "
-        f"{episodes} episodes each from seed {VALIDATION_SEED} (never a report's episodes); ranked by hold, "
+        f"Validation: hold, grasp rate and η over λ {LAMBDAS[0]}-{LAMBDAS[-1]}, "
+        f"{episodes} episodes each from seed {SEED} (never a report's episodes); ranked by hold, "
         "then grasp rate, then η (scripts/select_policy.sh's rule), on the mean over seeds. "
         "Train time includes the validation.",
         "",
