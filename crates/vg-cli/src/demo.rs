@@ -153,10 +153,10 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
     println!(
         "    {} ({:.0} ms), {} ({} frames, {:.0} ms a frame) on {}",
         png.path.display(),
-        1000.0 * png.seconds_per_frame(),
+        1000.0 * png.stats.seconds_per_frame(),
         gif.path.display(),
-        gif.frames,
-        1000.0 * gif.seconds_per_frame(),
+        gif.stats.frames,
+        1000.0 * gif.stats.seconds_per_frame(),
         renderer.adapter()
     );
     let episodes: Vec<_> = std::iter::once(&run).map(crate::record::episode).collect();

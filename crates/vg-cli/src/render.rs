@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use vg_env::{ObjectKind, SceneState};
-pub use vg_viz::render::{RenderOptions, Renderer, View, quiet_headless_vulkan};
+pub use vg_viz::render::{RenderOptions, RenderStats, Renderer, View, quiet_headless_vulkan};
 
 use crate::fsutil::Staged;
 use vg_train::{Driver, load_policy};
@@ -17,24 +17,13 @@ use vg_train::{RunConfig, evaluate};
 /// Gain of the tracking controller that plays a `--reference` through the physics, 1/s.
 const TRACK_GAIN: f64 = 8.0;
 
-/// What a render took, and where it was written.
+/// A render written to a file: what it took ([`vg_viz::render::RenderStats`]) and where it went.
 #[derive(Debug, Clone)]
-pub struct RenderStats {
-    /// Frames rendered.
-    pub frames: usize,
-    /// Seconds spent rendering (draw and read-back), all frames.
-    pub render_seconds: f64,
-    /// Seconds spent encoding and writing the file.
-    pub encode_seconds: f64,
+pub struct Written {
+    /// What the render took (encoding includes writing the file).
+    pub stats: RenderStats,
     /// Where it was written.
     pub path: PathBuf,
-}
-
-impl RenderStats {
-    /// Mean render time of one frame, s.
-    pub fn seconds_per_frame(&self) -> f64 {
-        self.render_seconds / self.frames.max(1) as f64
-    }
 }
 
 /// Renders `scene` (framed on itself) and writes it to `dest` as a PNG, atomically.
@@ -43,7 +32,7 @@ pub fn render_png(
     scene: &SceneState,
     opts: &RenderOptions,
     dest: &Path,
-) -> Result<RenderStats> {
+) -> Result<Written> {
     let camera = vg_viz::render::frame_camera(std::slice::from_ref(scene), opts);
     let t = Instant::now();
     let img = renderer.render(scene, &camera, opts)?;
@@ -51,10 +40,12 @@ pub fn render_png(
     let t = Instant::now();
     let staged = Staged::with_bytes(dest, &img.to_png()?)?;
     let path = staged.commit()?;
-    Ok(RenderStats {
-        frames: 1,
-        render_seconds,
-        encode_seconds: t.elapsed().as_secs_f64(),
+    Ok(Written {
+        stats: RenderStats {
+            frames: 1,
+            render_seconds,
+            encode_seconds: t.elapsed().as_secs_f64(),
+        },
         path,
     })
 }
@@ -68,7 +59,7 @@ pub fn render_gif(
     every: usize,
     opts: &RenderOptions,
     dest: &Path,
-) -> Result<RenderStats> {
+) -> Result<Written> {
     let write_err = || format!("{}: cannot write", dest.display());
     let staged = Staged::new(dest)?;
     let file = std::fs::File::create(staged.path()).with_context(write_err)?;
@@ -79,10 +70,11 @@ pub fn render_gif(
     out.get_ref().sync_all().with_context(write_err)?;
     drop(out);
     let encode_seconds = stats.encode_seconds + t.elapsed().as_secs_f64();
-    Ok(RenderStats {
-        frames: stats.frames,
-        render_seconds: stats.render_seconds,
-        encode_seconds,
+    Ok(Written {
+        stats: RenderStats {
+            encode_seconds,
+            ..stats
+        },
         path: staged.commit()?,
     })
 }
@@ -247,7 +239,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         view: args.view,
         reference_overlay: !args.no_reference_overlay,
     };
-    let stats = match format {
+    let written = match format {
         Format::Png => {
             let last = frames.len() - 1;
             let i = args.frame.unwrap_or(last);
@@ -270,17 +262,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         eprintln!(
             "rendered {} frame{} at {}x{} ({} view, {}x MSAA) on {}: {:.1} ms a frame \
              (device set-up {:.2} s, encoding {:.2} s); wrote {}",
-            stats.frames,
-            if stats.frames == 1 { "" } else { "s" },
+            written.stats.frames,
+            if written.stats.frames == 1 { "" } else { "s" },
             opts.width,
             opts.height,
             opts.view,
             renderer.samples(),
             renderer.adapter(),
-            1e3 * stats.seconds_per_frame(),
+            1e3 * written.stats.seconds_per_frame(),
             init,
-            stats.encode_seconds,
-            stats.path.display()
+            written.stats.encode_seconds,
+            written.path.display()
         );
     }
     Ok(())
