@@ -241,9 +241,10 @@ def test_gymnasium_checks_the_rgb_array_env():
 
 
 def test_the_gil_is_released_while_the_pool_steps():
-    """Python keeps running while GraspVectorEnv steps on its Rust threads: a thread stepping
-    the pool back to back leaves the main thread most of its pace (were the GIL held through a
-    step, the main thread would run only in the gaps between steps)."""
+    """Python keeps running while GraspVectorEnv steps on its Rust threads: beside a thread
+    stepping the pool back to back the main thread keeps several times the pace it keeps beside
+    a thread that holds the GIL (were the GIL held through a step, the main thread would run
+    only in the gaps between steps, as beside the GIL-holding thread)."""
     import threading
     import time
 
@@ -284,4 +285,7 @@ def test_the_gil_is_released_while_the_pool_steps():
     assert len(steps) > 10, len(steps)
     # the measure tells the two apart: holding the GIL leaves the main thread a few percent
     assert holding < 0.25 * alone, (holding, alone)
-    assert stepping > 0.25 * alone, (stepping, alone, len(steps))
+    # stepping needs a second core beside the main thread, which other work in the same run can
+    # take (a full suite gave 0.22 of the pace alone, a lone run about 0.9): so the step is
+    # judged against the GIL-holding thread measured in the same conditions
+    assert stepping > 3 * holding, (stepping, holding, alone, len(steps))
