@@ -4,6 +4,7 @@ mod demo;
 mod export;
 mod install;
 mod learn;
+mod object;
 mod reconstruct;
 mod record;
 mod render;

@@ -147,6 +147,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
         width: 480,
         height: 360,
         view: View::ThreeQuarter,
+        show_hulls: false,
         reference_overlay: true,
     };
     let gif = render_gif(&mut renderer, &run.frames, 2, &gif_opts, &p("grasp.gif"))?;

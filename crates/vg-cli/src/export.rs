@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::Isometry3;
-use vg_env::{GraspEnv, ObjectKind};
+use vg_env::GraspEnv;
 use vg_filter::bvh::write_bvh;
 use vg_filter::{Motion, NUM_JOINTS};
 use vg_hand::HandSpec;
@@ -121,7 +121,7 @@ fn source(args: &ExportArgs) -> Result<Source> {
         });
     }
     let loaded = load_policy(args.episode.run.as_deref(), args.episode.policy.as_deref())?;
-    let cfg = &loaded.config;
+    let mut cfg = loaded.config.clone();
     let chosen = loaded.reference(args.reference.as_deref(), args.allow_other_reference)?;
     let reference = chosen.reference.motion;
     let hand = args
@@ -130,7 +130,7 @@ fn source(args: &ExportArgs) -> Result<Source> {
         .clone()
         .unwrap_or_else(|| cfg.hand.clone());
     let spec = hand_spec(&hand)?;
-    let kind: ObjectKind = args.episode.object.parse()?;
+    let kind = crate::learn::object_kind(&args.episode.object, &args.episode.mesh, &mut cfg.env)?;
     let driver = loaded.driver();
     let case = args.episode.one_episode(&cfg.env, &hand, &reference, kind);
     let label = loaded.path.display().to_string();

@@ -49,10 +49,13 @@ pub struct SettingsArgs {
     /// out keeps the bundled default, assets/config/default.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Object: sphere, cube or cylinder; several, comma-separated, are sampled uniformly at
-    /// each reset.
+    /// Object: sphere, cube, cylinder or a mesh file (.obj, .stl, .ply, .glb, .gltf); several
+    /// primitives, comma-separated, are sampled uniformly at each reset.
     #[arg(long, value_delimiter = ',')]
     pub object: Option<Vec<String>>,
+    /// A mesh object's options.
+    #[command(flatten)]
+    pub mesh: MeshArgs,
     /// Size-factor range sampled at reset, `min,max`.
     #[arg(long, value_delimiter = ',', num_args = 2)]
     pub lambda_range: Option<Vec<f64>>,
@@ -123,6 +126,7 @@ impl SettingsArgs {
         let SettingsArgs {
             config,
             object,
+            mesh,
             lambda_range,
             hand,
             mode,
@@ -135,6 +139,10 @@ impl SettingsArgs {
         !set.is_empty()
             || config.is_some()
             || object.is_some()
+            || mesh.object_scale.is_some()
+            || mesh.object_density.is_some()
+            || mesh.object_orientation.is_some()
+            || mesh.object_open.is_some()
             || lambda_range.is_some()
             || hand.is_some()
             || mode.is_some()
@@ -160,11 +168,26 @@ impl SettingsArgs {
             })?;
         }
         if let Some(o) = &self.object {
-            cfg.env.object.kinds = o
-                .iter()
-                .map(|k| k.parse::<ObjectKind>())
-                .collect::<Result<_, _>>()?;
+            match o.as_slice() {
+                [one] if vg_env::ObjectConfig::is_mesh_path(one) => {
+                    cfg.env.object.use_mesh(Path::new(one));
+                    set.push(("env.object.mesh.path".into(), "--object"));
+                }
+                _ => {
+                    cfg.env.object.kinds = o
+                        .iter()
+                        .map(|k| k.parse::<ObjectKind>())
+                        .collect::<Result<_, _>>()?;
+                }
+            }
             set.push(("env.object.kinds".into(), "--object"));
+        }
+        self.mesh.apply(&mut cfg.env.object)?;
+        // a bad mesh fails here, before a run folder is made
+        if let Some(m) = &cfg.env.object.mesh
+            && cfg.env.object.kinds.contains(&ObjectKind::Mesh)
+        {
+            vg_mesh::ObjectMesh::load(m)?;
         }
         if let Some(r) = &self.lambda_range {
             cfg.env.object.lambda_range = [r[0], r[1]];
@@ -707,9 +730,12 @@ pub struct EpisodeArgs {
     /// exports the reference motion alone).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Object: sphere, cube or cylinder.
+    /// Object: sphere, cube, cylinder or a mesh file (.obj, .stl, .ply, .glb, .gltf).
     #[arg(long, default_value = "sphere")]
     pub object: String,
+    /// A mesh object's options.
+    #[command(flatten)]
+    pub mesh: MeshArgs,
     /// Size factor λ (> 0).
     #[arg(long, default_value_t = 0.75, allow_negative_numbers = true)]
     pub lambda: f64,
@@ -747,6 +773,84 @@ impl EpisodeArgs {
             seed: self.seed,
         }
     }
+}
+
+/// A mesh `--object`'s options (they also change a mesh the settings file names).
+#[derive(Debug, Clone, Default, Args)]
+pub struct MeshArgs {
+    /// A mesh object's units: metres per file unit (default 1; the ManipNet meshes'
+    /// decimetres: 0.1).
+    #[arg(long)]
+    pub object_scale: Option<f64>,
+    /// A mesh object's density, kg/m³ (default 400): its mass is this times its volume.
+    #[arg(long)]
+    pub object_density: Option<f64>,
+    /// A mesh object's rotation into the palm frame, degrees about the palm's X, Y and Z:
+    /// `rx,ry,rz`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        num_args = 3,
+        allow_negative_numbers = true
+    )]
+    pub object_orientation: Option<Vec<f64>>,
+    /// An open or non-manifold mesh: refuse (default) or hull (its convex hull stands in for
+    /// collision and mass).
+    #[arg(long)]
+    pub object_open: Option<String>,
+}
+
+impl MeshArgs {
+    /// Applies the options to `object`'s mesh; an option without a mesh is an error.
+    pub fn apply(&self, object: &mut vg_env::ObjectConfig) -> Result<()> {
+        let given = self.object_scale.is_some()
+            || self.object_density.is_some()
+            || self.object_orientation.is_some()
+            || self.object_open.is_some();
+        let Some(m) = object.mesh.as_mut() else {
+            if given {
+                bail!(
+                    "--object-scale, --object-density, --object-orientation and --object-open need a mesh --object (.obj, .stl, .ply, .glb or .gltf)"
+                );
+            }
+            return Ok(());
+        };
+        if let Some(v) = self.object_scale {
+            m.scale = v;
+        }
+        if let Some(v) = self.object_density {
+            m.density = v;
+        }
+        if let Some(v) = &self.object_orientation {
+            m.orientation = [v[0], v[1], v[2]];
+        }
+        if let Some(v) = &self.object_open {
+            m.open = match v.as_str() {
+                "refuse" => vg_mesh::OpenMesh::Refuse,
+                "hull" => vg_mesh::OpenMesh::Hull,
+                _ => bail!("--object-open: expected refuse or hull, got {v:?}"),
+            };
+        }
+        m.validate().map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+/// `--object` of one evaluated case: a primitive's name, or a mesh file `env` then uses (with
+/// `mesh`'s options); the mesh is read and checked here, so a bad file fails before any work.
+pub fn object_kind(arg: &str, mesh: &MeshArgs, env: &mut vg_env::EnvConfig) -> Result<ObjectKind> {
+    let kind = if vg_env::ObjectConfig::is_mesh_path(arg) {
+        env.object.use_mesh(Path::new(arg));
+        ObjectKind::Mesh
+    } else {
+        arg.parse::<ObjectKind>()?
+    };
+    mesh.apply(&mut env.object)?;
+    if let Some(m) = &env.object.mesh
+        && kind == ObjectKind::Mesh
+    {
+        vg_mesh::ObjectMesh::load(m)?;
+    }
+    Ok(kind)
 }
 
 /// One line of an evaluation's means.
@@ -861,7 +965,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         .hand
         .clone()
         .unwrap_or_else(|| cfg.hand.clone());
-    let kind: ObjectKind = args.episode.object.parse()?;
+    let kind = object_kind(&args.episode.object, &args.episode.mesh, &mut cfg.env)?;
     let driver = if args.baseline {
         vg_train::episode::Driver::Zero
     } else {

@@ -6,6 +6,7 @@ mod experiment;
 mod export;
 mod fsutil;
 mod learn;
+mod object;
 mod onnx;
 mod pipeline;
 mod plotcmd;
@@ -68,6 +69,9 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
     Export(Box<export::ExportArgs>),
+    /// What a mesh file becomes as a grasp object: size, volume, mass, centre of mass and
+    /// collision hulls; a preview PNG with -o.
+    Object(Box<object::ObjectArgs>),
     /// Write a trained policy as ONNX (input `obs`, output `action`), through the Python package.
     ExportPolicy(onnx::ExportPolicyArgs),
 }
@@ -181,6 +185,7 @@ fn main() -> ExitCode {
         Command::Reconstruct(args) => reconstruct::run(&args, !cli.quiet),
         Command::Render(args) => render::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::Object(args) => object::run(&args),
         Command::ExportPolicy(args) => onnx::run(&args),
     };
     match result {

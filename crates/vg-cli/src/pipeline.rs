@@ -199,6 +199,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         width: 480,
         height: 360,
         view: View::ThreeQuarter,
+        show_hulls: false,
         reference_overlay: true,
     };
     let first = recorded.first().context("an evaluated episode")?;

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
-use vg_env::ObjectKind;
 use vg_filter::Motion;
 
 use crate::experiment::{Row, draw_morphology, draw_sweep};
@@ -38,9 +37,12 @@ pub struct Source {
     /// Play the policy on a --reference other than its own.
     #[arg(long)]
     pub allow_other_reference: bool,
-    /// Object: sphere, cube or cylinder.
+    /// Object: sphere, cube, cylinder or a mesh file (.obj, .stl, .ply, .glb, .gltf).
     #[arg(long, default_value = "sphere")]
     pub object: String,
+    /// A mesh object's options.
+    #[command(flatten)]
+    pub mesh: crate::learn::MeshArgs,
     /// Seed of the first episode.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -126,8 +128,8 @@ fn sweep(a: &SweepArgs) -> Result<()> {
         hand_spec(h)?;
     }
     let s = &a.source;
-    let kind: ObjectKind = s.object.parse()?;
-    let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
+    let mut lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
+    let kind = crate::learn::object_kind(&s.object, &s.mesh, &mut lp.config.env)?;
     let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
     let reference = chosen.reference.motion;
     let label = lp.path.display().to_string();
@@ -193,8 +195,8 @@ fn sweep(a: &SweepArgs) -> Result<()> {
 fn joints(a: &JointsArgs) -> Result<()> {
     check_ext(&a.output)?;
     let s = &a.source;
-    let kind: ObjectKind = s.object.parse()?;
-    let lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
+    let mut lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
+    let kind = crate::learn::object_kind(&s.object, &s.mesh, &mut lp.config.env)?;
     let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
     let reference = chosen.reference.motion;
     let hand = a.hand.clone().unwrap_or_else(|| lp.config.hand.clone());

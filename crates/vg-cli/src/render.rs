@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use vg_env::{ObjectKind, SceneState};
+use vg_env::SceneState;
 pub use vg_viz::render::{RenderOptions, RenderStats, Renderer, View, quiet_headless_vulkan};
 
 use crate::fsutil::Staged;
@@ -129,6 +129,9 @@ pub struct RenderArgs {
     /// Leave out the red reference hand.
     #[arg(long)]
     pub no_reference_overlay: bool,
+    /// Draw a mesh object's collision hulls (its convex decomposition) instead of its surface.
+    #[arg(long)]
+    pub show_hulls: bool,
     /// Output image: .png (one frame) or .gif (the episode).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -176,7 +179,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.episode.jitter
         );
     }
-    let kind: ObjectKind = args.episode.object.parse()?;
     if let Some(dir) = args.output.parent().filter(|p| !p.as_os_str().is_empty())
         && !dir.is_dir()
     {
@@ -194,7 +196,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.episode.policy.as_deref(),
         )?),
     };
-    let cfg = match &loaded {
+    let mut cfg = match &loaded {
         Some(l) => l.config.clone(),
         // tracking commands the joint velocities itself: the paper's velocity actions, not
         // a correction on the reference's feedforward
@@ -219,6 +221,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         None => Driver::Track { gain: TRACK_GAIN },
     };
     vg_train::hand_spec(&hand)?;
+    let kind = crate::learn::object_kind(&args.episode.object, &args.episode.mesh, &mut cfg.env)?;
 
     let source = match (&loaded, &args.reference) {
         (Some(l), _) => format!("policy {}", l.path.display()),
@@ -238,6 +241,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         height: args.size.height,
         view: args.view,
         reference_overlay: !args.no_reference_overlay,
+        show_hulls: args.show_hulls,
     };
     let written = match format {
         Format::Png => {

@@ -689,6 +689,8 @@ pub struct GraspEnv {
     scene: Option<Scene>,
     kind: ObjectKind,
     lambda: f64,
+    /// The mesh of the kind `mesh`, when the settings name one.
+    mesh: Option<std::sync::Arc<vg_mesh::ObjectMesh>>,
     /// This episode's object placement offset (palm frame, m).
     offset: Vector3<f64>,
     /// Where the object's centre sits without the offset (palm frame, m).
@@ -727,7 +729,15 @@ impl GraspEnv {
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
         );
         let n = reference.steps() + 1;
+        let mesh = match &cfg.object.mesh {
+            Some(m) => Some(
+                vg_mesh::ObjectMesh::load(m)
+                    .map_err(|e| EnvError::Config(format!("object.mesh: {e}")))?,
+            ),
+            None => None,
+        };
         Ok(GraspEnv {
+            mesh,
             kind: cfg.object.kinds[0],
             lambda: cfg.object.lambda_range[0],
             offset: Vector3::zeros(),
@@ -825,8 +835,35 @@ impl GraspEnv {
         &self.obs[..self.cfg.obs_dim()]
     }
 
+    /// The object's size at λ = 1, m: the base size, or the mesh's largest extent.
+    fn base_size(&self) -> f64 {
+        match (self.kind, &self.mesh) {
+            (ObjectKind::Mesh, Some(m)) => m.size,
+            _ => self.cfg.object.base_size,
+        }
+    }
+
     fn object_size(&self) -> f64 {
-        self.lambda * self.cfg.object.base_size
+        self.lambda * self.base_size()
+    }
+
+    /// The mesh, when this episode's object is it.
+    fn episode_mesh(&self) -> Option<&vg_mesh::ObjectMesh> {
+        match self.kind {
+            ObjectKind::Mesh => self.mesh.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// Half extents of the object's bounding box in its own frame, m.
+    fn object_half_extents(&self) -> [f64; 3] {
+        match self.episode_mesh() {
+            Some(m) => {
+                let (lo, hi) = m.bounds;
+                std::array::from_fn(|i| 0.5 * self.lambda * (hi[i] - lo[i]))
+            }
+            None => self.cfg.object.half_extents(self.kind, self.object_size()),
+        }
     }
 
     /// Where the object's centre goes for a placement offset (palm frame, m): the reference
@@ -841,7 +878,12 @@ impl GraspEnv {
     /// half height and 2 mm above the palm's face.
     fn min_object_z(&self) -> f64 {
         let o = &self.cfg.object;
-        self.spec.palm.half_extents[2] + o.half_height(self.kind, self.object_size()) + 0.002
+        let half_height = match self.episode_mesh() {
+            // the mesh's frame is the palm's: its reach toward the palm
+            Some(m) => self.lambda * m.reach_against(Vector3::z()),
+            None => o.half_height(self.kind, self.object_size()),
+        };
+        self.spec.palm.half_extents[2] + half_height + 0.002
     }
 
     fn build_scene(&self) -> Scene {
@@ -859,11 +901,13 @@ impl GraspEnv {
         let o = &self.cfg.object;
         let centre = self.object_centre(self.offset);
         let h = o.half_extents(self.kind, size).map(|h| h as f32);
-        let shape = match self.kind {
-            ObjectKind::Sphere => ColliderBuilder::ball(h[0]),
-            ObjectKind::Cube => ColliderBuilder::cuboid(h[0], h[1], h[2]),
+        let shape = match (self.kind, self.episode_mesh()) {
+            (ObjectKind::Mesh, Some(m)) => mesh_collider(m, self.lambda),
+            (ObjectKind::Sphere, _) => ColliderBuilder::ball(h[0]).mass(o.mass as f32),
+            (ObjectKind::Cube, _) => ColliderBuilder::cuboid(h[0], h[1], h[2]).mass(o.mass as f32),
             // rapier's cylinder axis is its Y, as the shape frame's
-            ObjectKind::Cylinder => ColliderBuilder::cylinder(h[1], h[0]),
+            (ObjectKind::Cylinder, _) => ColliderBuilder::cylinder(h[1], h[0]).mass(o.mass as f32),
+            (ObjectKind::Mesh, None) => unreachable!("validated: kind mesh has [object.mesh]"),
         };
         let rot = o.rotation(self.kind);
         let world_pose =
@@ -877,7 +921,6 @@ impl GraspEnv {
         );
         let collider = world.insert_collider(
             shape
-                .mass(o.mass as f32)
                 .friction(o.friction as f32)
                 .collision_groups(groups::object()),
             Some(body),
@@ -1045,7 +1088,7 @@ impl GraspEnv {
     fn episode_info(&self, lost: bool, blew_up: bool) -> EpisodeInfo {
         let r = &self.reference.angles[1..=self.t.min(self.reference.steps())];
         let sim = sim_lcss(&self.sim_angles, r, self.cfg.sim_d_min);
-        let eta = self.eta.eta(self.lambda, self.cfg.object.base_size);
+        let eta = self.eta.eta(self.lambda, self.base_size());
         EpisodeInfo {
             episode_return: self.ret,
             length: self.t,
@@ -1289,7 +1332,7 @@ impl GraspEnv {
             }
         });
         let size = self.object_size();
-        let half_extents = self.cfg.object.half_extents(self.kind, size);
+        let half_extents = self.object_half_extents();
         Some(SceneState {
             step: self.t,
             time: self.t as f64 / self.cfg.control_hz,
@@ -1313,6 +1356,9 @@ impl GraspEnv {
                 lambda: self.lambda,
                 size,
                 half_extents,
+                mesh: self
+                    .episode_mesh()
+                    .map(|_| self.mesh.clone().expect("a mesh episode")),
             },
         })
     }
@@ -1355,4 +1401,38 @@ impl Measured {
     fn centroid_dist(&self) -> f64 {
         self.centroid_offset.norm()
     }
+}
+
+/// The collider of a mesh object at size factor `lambda`: its hulls scaled about the centre of
+/// mass, with the mass properties of the closed mesh itself (not of the hulls, whose volume is
+/// off by [`vg_mesh::ObjectMesh::volume_error`]).
+fn mesh_collider(m: &vg_mesh::ObjectMesh, lambda: f64) -> ColliderBuilder {
+    use rapier3d::parry::mass_properties::MassProperties;
+    use rapier3d::prelude::{Pose, SharedShape, Vector as RVector};
+    let point = |v: &[f64; 3]| {
+        RVector::new(
+            (lambda * v[0]) as f32,
+            (lambda * v[1]) as f32,
+            (lambda * v[2]) as f32,
+        )
+    };
+    let parts: Vec<(Pose, SharedShape)> = m
+        .hulls
+        .iter()
+        .filter_map(|h| {
+            let pts: Vec<RVector> = h.iter().map(point).collect();
+            SharedShape::convex_hull(&pts).map(|s| (Pose::IDENTITY, s))
+        })
+        .collect();
+    let vertices: Vec<RVector> = m.surface.vertices.iter().map(point).collect();
+    let density = (m.mass / m.volume) as f32;
+    let mut props = MassProperties::from_trimesh(density, &vertices, &m.surface.triangles);
+    if m.hull_stands_in {
+        // an open surface has no volume of its own: the hull's mass properties stand in
+        let hull: Vec<RVector> = m.hulls.iter().flatten().map(point).collect();
+        if let Some(s) = SharedShape::convex_hull(&hull) {
+            props = s.mass_properties(density);
+        }
+    }
+    ColliderBuilder::compound(parts).mass_properties(props)
 }

@@ -14,6 +14,17 @@
 //!
 //! Mass 0.1 kg whatever the size (a light object the hand can hold), friction 1.0 (as the
 //! hand's). η (Eq. 19) divides the centroid deviation by `λ · base-size`.
+//!
+//! # Mesh objects
+//! The kind `mesh` is the mesh `[object.mesh]` names (see [`vg_mesh::MeshSettings`]: the file,
+//! its units, density, orientation and decomposition), read once per process and shared by a
+//! pool's environments:
+//! - it is placed by the primitives' rule, with its centre of mass where theirs goes;
+//! - λ scales it about its centre of mass; at λ = 1 it has the file's own size (times `scale`);
+//! - its mass is the density times the closed mesh's volume (× λ³), with the mesh's own inertia;
+//!   `mass` applies to the primitives only;
+//! - it collides as its convex hull or its convex decomposition;
+//! - η divides by λ times its largest extent (a mesh sphere of 8 cm has the primitive's η).
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -30,10 +41,12 @@ pub enum ObjectKind {
     Cube,
     /// A cylinder, by default lying across the palm.
     Cylinder,
+    /// The mesh `[object.mesh]` names.
+    Mesh,
 }
 
 impl ObjectKind {
-    /// All kinds.
+    /// The primitive kinds.
     pub const ALL: [ObjectKind; 3] = [ObjectKind::Sphere, ObjectKind::Cube, ObjectKind::Cylinder];
 
     /// The kind's name.
@@ -42,6 +55,7 @@ impl ObjectKind {
             ObjectKind::Sphere => "sphere",
             ObjectKind::Cube => "cube",
             ObjectKind::Cylinder => "cylinder",
+            ObjectKind::Mesh => "mesh",
         }
     }
 }
@@ -64,10 +78,12 @@ impl std::str::FromStr for ObjectKind {
     fn from_str(s: &str) -> Result<Self, EnvError> {
         ObjectKind::ALL
             .into_iter()
+            .chain([ObjectKind::Mesh])
             .find(|k| k.name() == s)
             .ok_or_else(|| {
                 EnvError::Config(format!(
-                    "object: unknown object {s:?} (expected sphere, cube or cylinder)"
+                    "object: unknown object {s:?} (expected sphere, cube, cylinder, or a mesh \
+                     file: .obj, .stl, .ply, .glb or .gltf)"
                 ))
             })
     }
@@ -101,6 +117,8 @@ pub struct ObjectConfig {
     pub cylinder_length: f64,
     /// The palm axis the cylinder's axis lies along. Default `x` (across the palm).
     pub cylinder_axis: PalmAxis,
+    /// The mesh of the kind `mesh`. Default none.
+    pub mesh: Option<vg_mesh::MeshSettings>,
 }
 
 impl Default for ObjectConfig {
@@ -115,6 +133,7 @@ impl Default for ObjectConfig {
             position_noise: 0.0,
             cylinder_length: 1.0,
             cylinder_axis: PalmAxis::X,
+            mesh: None,
         }
     }
 }
@@ -160,14 +179,51 @@ impl ObjectConfig {
                 )));
             }
         }
+        match (&self.mesh, self.kinds.contains(&ObjectKind::Mesh)) {
+            (None, true) => {
+                return Err(EnvError::Config(
+                    "object.kinds: \"mesh\" needs [object.mesh] with a path".into(),
+                ));
+            }
+            (Some(m), _) => m.validate().map_err(EnvError::Config)?,
+            (None, false) => {}
+        }
         Ok(())
     }
 
-    /// Half extents of a `kind` of size `size` (m) in its own frame along X, Y, Z, m: a
-    /// cylinder's axis is its frame's `Y`.
+    /// Makes the mesh at `path` the only object (`--object PATH`), keeping any other mesh
+    /// settings.
+    pub fn use_mesh(&mut self, path: &std::path::Path) {
+        let mut m = self.mesh.take().unwrap_or_default();
+        m.path = path.to_path_buf();
+        self.mesh = Some(m);
+        self.kinds = vec![ObjectKind::Mesh];
+    }
+
+    /// A `kind`'s name in tables and file names: the mesh file's name for `mesh`.
+    pub fn label(&self, kind: ObjectKind) -> String {
+        match (kind, &self.mesh) {
+            (ObjectKind::Mesh, Some(m)) => m
+                .path
+                .file_name()
+                .map_or_else(|| "mesh".into(), |n| n.to_string_lossy().into_owned()),
+            _ => kind.name().to_string(),
+        }
+    }
+
+    /// Whether `arg` names a mesh file (by its extension) rather than a primitive.
+    pub fn is_mesh_path(arg: &str) -> bool {
+        std::path::Path::new(arg)
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| vg_mesh::MESH_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+    }
+
+    /// Half extents of a primitive `kind` of size `size` (m) in its own frame along X, Y, Z, m:
+    /// a cylinder's axis is its frame's `Y`; a mesh's are the bounding box's at that size.
     pub fn half_extents(&self, kind: ObjectKind, size: f64) -> [f64; 3] {
         match kind {
-            ObjectKind::Sphere | ObjectKind::Cube => [0.5 * size; 3],
+            ObjectKind::Sphere | ObjectKind::Cube | ObjectKind::Mesh => [0.5 * size; 3],
             ObjectKind::Cylinder => [0.5 * size, 0.5 * self.cylinder_length * size, 0.5 * size],
         }
     }
@@ -192,7 +248,7 @@ impl ObjectConfig {
         // the palmar normal in the shape's own frame
         let n = self.rotation(kind).inverse() * Vector3::z();
         match kind {
-            ObjectKind::Sphere => h[0],
+            ObjectKind::Sphere | ObjectKind::Mesh => h[0],
             ObjectKind::Cube => n.x.abs() * h[0] + n.y.abs() * h[1] + n.z.abs() * h[2],
             ObjectKind::Cylinder => n.y.abs() * h[1] + n.x.hypot(n.z) * h[0],
         }

@@ -29,7 +29,7 @@ pub struct HandShape {
 }
 
 /// The object's shape. Sizes are the λ-scaled ones, m.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ObjectShape {
     /// Which object.
     pub kind: ObjectKind,
@@ -38,8 +38,12 @@ pub struct ObjectShape {
     /// Sphere diameter, cube edge or cylinder diameter, m (`λ` × the base size).
     pub size: f64,
     /// Half extents of the shape in its own frame along X, Y, Z, m. A cylinder's axis is its
-    /// frame's `Y` (its half height is `half_extents[1]`), a sphere's three are its radius.
+    /// frame's `Y` (its half height is `half_extents[1]`), a sphere's three are its radius; a
+    /// mesh's are its bounding box's.
     pub half_extents: [f64; 3],
+    /// A mesh object's mesh, at λ = 1 in the object frame (scale it by `lambda`).
+    #[serde(skip)]
+    pub mesh: Option<std::sync::Arc<vg_mesh::ObjectMesh>>,
 }
 
 /// The scene at one control step, world frame, metres and radians.

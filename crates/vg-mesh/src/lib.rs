@@ -80,6 +80,18 @@ pub struct TriMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// A surface ready to draw: per-vertex positions and unit normals, three indices per triangle
+/// (see [`TriMesh::shaded`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Shaded {
+    /// Positions.
+    pub positions: Vec<[f32; 3]>,
+    /// Unit normals, one per position.
+    pub normals: Vec<[f32; 3]>,
+    /// Three per triangle, counter-clockwise seen from outside.
+    pub indices: Vec<u32>,
+}
+
 /// How a mesh's edges join up (see [`TriMesh::topology`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct Topology {
@@ -222,6 +234,67 @@ impl TriMesh {
             vertices: self.vertices.iter().map(|&v| f(v)).collect(),
             triangles: self.triangles.clone(),
         }
+    }
+
+    /// The surface split for smooth shading with sharp creases, as renderers and exporters
+    /// draw it: each corner's normal averages (by area) the faces round its vertex that turn
+    /// less than `crease_deg` from its own face; corners with the same vertex and normal share
+    /// one output vertex.
+    pub fn shaded(&self, crease_deg: f64) -> Shaded {
+        let face: Vec<([f64; 3], f64)> = self
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.vertices[i as usize]);
+                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
+                let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                let unit = if len > 0.0 {
+                    n.map(|x| x / len)
+                } else {
+                    [0.0; 3]
+                };
+                (unit, 0.5 * len)
+            })
+            .collect();
+        let mut around: Vec<Vec<u32>> = vec![Vec::new(); self.vertices.len()];
+        for (f, t) in self.triangles.iter().enumerate() {
+            for &v in t {
+                around[v as usize].push(f as u32);
+            }
+        }
+        let cos = crease_deg.to_radians().cos();
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let mut out = Shaded::default();
+        let mut seen: HashMap<(u32, [i32; 3]), u32> = HashMap::new();
+        for (f, t) in self.triangles.iter().enumerate() {
+            let nf = face[f].0;
+            for &v in t {
+                let mut n = [0.0; 3];
+                for &g in &around[v as usize] {
+                    let (ng, area) = face[g as usize];
+                    if dot(ng, nf) >= cos {
+                        (0..3).for_each(|i| n[i] += area * ng[i]);
+                    }
+                }
+                let len = dot(n, n).sqrt();
+                let n = if len > 0.0 { n.map(|x| x / len) } else { nf };
+                let key = (v, n.map(|x| (x * 1e4).round() as i32));
+                let idx = *seen.entry(key).or_insert_with(|| {
+                    out.positions
+                        .push(self.vertices[v as usize].map(|x| x as f32));
+                    out.normals.push(n.map(|x| x as f32));
+                    (out.positions.len() - 1) as u32
+                });
+                out.indices.push(idx);
+            }
+        }
+        out
     }
 
     /// Writes Wavefront OBJ text, with `comment` as its first lines.

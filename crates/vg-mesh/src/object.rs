@@ -241,6 +241,11 @@ impl ObjectMesh {
         })
     }
 
+    /// The collision hulls as surfaces (what `--show-hulls` draws), same frame.
+    pub fn hull_surfaces(&self) -> Vec<TriMesh> {
+        self.hulls.iter().map(|h| convex_hull_mesh(h)).collect()
+    }
+
     /// How far the surface reaches from the centre of mass toward `-direction` (a unit vector
     /// in the object frame) at λ = 1, m: its half height toward a face it rests on.
     pub fn reach_against(&self, direction: Vector3<f64>) -> f64 {

@@ -325,6 +325,7 @@ impl Env {
             width,
             height,
             view: view.parse().map_err(|e| value_error("view", e))?,
+            show_hulls: false,
             reference_overlay,
         };
         let scene = self

@@ -243,7 +243,7 @@ pub fn evaluate(
     let n = out.len() as f64;
     let hold = hold_info.expect("at least one episode");
     let summary = EvalSummary {
-        object: case.kind.name().to_string(),
+        object: case.env.object.label(case.kind),
         lambda: case.lambda,
         hand: case.hand.to_string(),
         episodes: out.len(),

@@ -186,7 +186,9 @@ impl Trainer {
         ppo.set_metadata(Some(
             serde_json::to_value(&meta).expect("the settings serialise"),
         ));
-        let target_on = cfg.target.every > 0 && cfg.target.applies_to(&reference.sha256);
+        let target_on = cfg.target.every > 0
+            && cfg.target.applies_to(&reference.sha256)
+            && cfg.env.object.kinds.contains(&cfg.target.object);
         Trainer {
             cfg,
             reference,
@@ -235,16 +237,25 @@ impl Trainer {
         self.ppo.is_finished()
     }
 
-    /// Whether the target is checked: `[target] every > 0`, and its thresholds are set for this
-    /// reference ([`TargetConfig::applies_to`]).
+    /// Whether the target is checked: `[target] every > 0`, its thresholds are set for this
+    /// reference ([`TargetConfig::applies_to`]), and its object is one the run trains on.
     pub fn checks_target(&self) -> bool {
         self.target_on
     }
 
     /// Why no target is checked although `[target] every > 0`: the thresholds are another
-    /// reference's. `None` when the target is checked or turned off.
+    /// reference's or another object's. `None` when the target is checked or turned off.
     pub fn no_target_reason(&self) -> Option<String> {
         let t = &self.cfg.target;
+        let o = &self.cfg.env.object;
+        if !self.target_on && t.every > 0 && !o.kinds.contains(&t.object) {
+            let trained: Vec<String> = o.kinds.iter().map(|&k| o.label(k)).collect();
+            return Some(format!(
+                "no target is set for the objects this run trains on ({}): the settings' [target] is for the {}; set [target] object and its thresholds to check one",
+                trained.join(", "),
+                t.object.name()
+            ));
+        }
         (!self.target_on && t.every > 0).then(|| {
             format!(
                 "no target is set for this reference ({}, sha256 {}): the settings' [target] is for the reference with sha256 {}; add reference-sha256 = \"{}\" and its thresholds under [target] to check one",

@@ -51,7 +51,10 @@ impl HandAnimation {
             hand: first.hand,
             palm: frames.iter().map(|f| f.palm).collect(),
             links: frames.iter().map(|f| f.links).collect(),
-            object: Some((first.object, frames.iter().map(|f| f.object_pose).collect())),
+            object: Some((
+                first.object.clone(),
+                frames.iter().map(|f| f.object_pose).collect(),
+            )),
         })
     }
 
@@ -155,6 +158,16 @@ impl MeshData {
             }
         }
         self.lathe(centre, &rings);
+    }
+
+    /// A mesh's surface scaled by `scale`, smooth-shaded but for creases over 40°.
+    fn surface(&mut self, mesh: &vg_mesh::TriMesh, scale: f64) {
+        let base = self.positions.len() as u32;
+        let s = mesh.shaded(40.0);
+        self.positions
+            .extend(s.positions.iter().map(|p| p.map(|x| x * scale as f32)));
+        self.normals.extend(s.normals);
+        self.indices.extend(s.indices.iter().map(|i| i + base));
     }
 
     /// A closed cylinder along +Y centred on the origin.
@@ -456,10 +469,12 @@ pub fn hand_glb(anim: &HandAnimation) -> Result<Vec<u8>> {
         }
         let mut m = MeshData::default();
         let h = shape.half_extents;
-        match shape.kind {
-            ObjectKind::Sphere => m.capsule([0.0, 0.0, 0.0], 0.0, h[0]),
-            ObjectKind::Cube => m.cuboid(h),
-            ObjectKind::Cylinder => m.cylinder(h[0], h[1]),
+        match (shape.kind, &shape.mesh) {
+            // the file's surface, not its collision hulls
+            (ObjectKind::Mesh, Some(mesh)) => m.surface(&mesh.surface, shape.lambda),
+            (ObjectKind::Sphere | ObjectKind::Mesh, _) => m.capsule([0.0, 0.0, 0.0], 0.0, h[0]),
+            (ObjectKind::Cube, _) => m.cuboid(h),
+            (ObjectKind::Cylinder, _) => m.cylinder(h[0], h[1]),
         }
         let material = b.material("object", [0.45, 0.55, 0.75, 1.0]);
         let mesh = b.mesh(&m, material, "object");
@@ -611,6 +626,7 @@ mod tests {
                 lambda: 1.0,
                 size: 0.05,
                 half_extents: [0.025, 0.0375, 0.025],
+                mesh: None,
             };
             let poses = (0..frames)
                 .map(|t| Isometry3::translation(0.0, 0.0, 0.001 * t as f64))

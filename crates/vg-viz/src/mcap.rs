@@ -169,6 +169,11 @@ fn write_episodes<W: std::io::Write + std::io::Seek>(
             let step = if i == 0 { None } else { Some(&ep.steps[i - 1]) };
             put(w, "/tf", ns, &transforms(f, ns))?;
             put(w, "/scene", ns, &scene_update(f, ns, k))?;
+            if i == 0
+                && let Some(m) = &f.object.mesh
+            {
+                put(w, "/scene", ns, &object_mesh(m, f.object.lambda, ns))?;
+            }
             put(w, "/joints", ns, &joints(f, ns, k))?;
             put(w, "/contacts", ns, &contacts(f, step, ns, k))?;
             if let Some(s) = step {
@@ -340,10 +345,14 @@ fn scene_update(f: &SceneState, ns: u64, episode: usize) -> Value {
     let o = &f.object;
     let mut object = Prims::default();
     let h = o.half_extents;
-    match o.kind {
-        ObjectKind::Sphere => object.sphere(&f.object_pose, 2.0 * h[0], color::OBJECT),
-        ObjectKind::Cube => object.cube(&f.object_pose, h.map(|x| 2.0 * x), color::OBJECT),
-        ObjectKind::Cylinder => {
+    match (o.kind, &o.mesh) {
+        // a mesh is sent once per episode, in the `object` frame (see `object_mesh`)
+        (ObjectKind::Mesh, Some(_)) => {}
+        (ObjectKind::Sphere | ObjectKind::Mesh, _) => {
+            object.sphere(&f.object_pose, 2.0 * h[0], color::OBJECT);
+        }
+        (ObjectKind::Cube, _) => object.cube(&f.object_pose, h.map(|x| 2.0 * x), color::OBJECT),
+        (ObjectKind::Cylinder, _) => {
             object.cylinder_y(&f.object_pose, 2.0 * h[0], 2.0 * h[1], color::OBJECT);
         }
     }
@@ -367,6 +376,32 @@ fn scene_update(f: &SceneState, ns: u64, episode: usize) -> Value {
             entity("object_com", ns, com, &step),
             entity("reference_hand", ns, reference, &step),
         ],
+    })
+}
+
+/// The `object_mesh` entity: a mesh object's surface as one `TriangleListPrimitive` in the
+/// `object` frame (`frame_locked`, so it follows `/tf` without being sent again each frame).
+fn object_mesh(m: &vg_mesh::ObjectMesh, lambda: f64, ns: u64) -> Value {
+    let points: Vec<Value> = m
+        .surface
+        .vertices
+        .iter()
+        .map(|v| json!({"x": lambda * v[0], "y": lambda * v[1], "z": lambda * v[2]}))
+        .collect();
+    let indices: Vec<u32> = m.surface.triangles.iter().flatten().copied().collect();
+    let identity = Isometry3::identity();
+    json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": time(ns), "frame_id": "object", "id": "object_mesh",
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true,
+            "metadata": [{"key": "file", "value": m.path.display().to_string()},
+                         {"key": "sha256", "value": m.sha256}],
+            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
+            "triangles": [{"pose": pose(&identity), "points": points, "color": rgba(color::OBJECT),
+                           "colors": [], "indices": indices}],
+            "texts": [], "models": [],
+        }],
     })
 }
 
@@ -524,7 +559,10 @@ pub mod schema {
                 "cylinders": primitives("foxglove.CylinderPrimitive", "cylinders along their Z",
                     json!({"size": vector3("bounding box, m"), "bottom_scale": number("bottom face scale, 0-1"), "top_scale": number("top face scale, 0-1")})),
                 "lines": unused("line primitives"),
-                "triangles": unused("triangle primitives"),
+                "triangles": primitives("foxglove.TriangleListPrimitive", "triangle lists (a mesh object's surface)",
+                    json!({"points": {"type": "array", "description": "vertices, m", "items": object("foxglove.Point3", "a vertex", json!({"x": number("x, m"), "y": number("y, m"), "z": number("z, m")}))},
+                           "colors": {"type": "array", "description": "per-vertex colours (unused: empty)"},
+                           "indices": {"type": "array", "description": "three per triangle into points", "items": integer("a vertex index")}})),
                 "texts": unused("text primitives"),
                 "models": unused("model primitives"),
             }),

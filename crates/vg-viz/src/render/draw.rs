@@ -21,17 +21,20 @@ pub enum Shape {
     Cylinder = 3,
     /// The ground square.
     Quad = 4,
+    /// The scene's mesh object at λ = 1 in its own frame (its [`DrawList::object_mesh`]).
+    Object = 5,
 }
 
 impl Shape {
     /// How many shapes there are.
-    pub const COUNT: usize = 5;
+    pub const COUNT: usize = 6;
     const ALL: [Shape; Shape::COUNT] = [
         Shape::Sphere,
         Shape::Capsule,
         Shape::Cube,
         Shape::Cylinder,
         Shape::Quad,
+        Shape::Object,
     ];
 }
 
@@ -93,6 +96,10 @@ impl Instance {
 #[derive(Debug, Default)]
 pub struct DrawList {
     groups: [[Vec<Instance>; Shape::COUNT]; LAYERS],
+    /// The mesh [`Shape::Object`] draws, when the object is a mesh.
+    pub object_mesh: Option<std::sync::Arc<vg_mesh::ObjectMesh>>,
+    /// [`Shape::Object`] draws the mesh's collision hulls instead of its surface.
+    pub show_hulls: bool,
 }
 
 impl DrawList {
@@ -199,15 +206,19 @@ impl DrawList {
         }
         let o = &scene.object;
         let object = srgb(OBJECT, 1.0);
-        let shape = match o.kind {
-            ObjectKind::Sphere => Shape::Sphere,
-            ObjectKind::Cube => Shape::Cube,
-            ObjectKind::Cylinder => Shape::Cylinder,
+        let (shape, scale) = match (o.kind, &o.mesh) {
+            (ObjectKind::Mesh, Some(m)) => {
+                d.object_mesh = Some(m.clone());
+                (Shape::Object, [o.lambda; 3])
+            }
+            (ObjectKind::Sphere | ObjectKind::Mesh, _) => (Shape::Sphere, o.half_extents),
+            (ObjectKind::Cube, _) => (Shape::Cube, o.half_extents),
+            (ObjectKind::Cylinder, _) => (Shape::Cylinder, o.half_extents),
         };
         d.push(
             Layer::Opaque,
             shape,
-            Instance::new(&scene.object_pose, o.half_extents, 0.0, object),
+            Instance::new(&scene.object_pose, scale, 0.0, object),
         );
         if reference {
             for (layer, alpha) in [Layer::GhostFront, Layer::GhostHidden]

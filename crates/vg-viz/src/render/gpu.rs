@@ -67,7 +67,9 @@ pub struct Renderer {
     globals: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     pipelines: Pipelines,
-    meshes: [GpuMesh; Shape::COUNT],
+    meshes: [GpuMesh; Shape::COUNT - 1],
+    /// [`Shape::Object`]'s mesh: the file's sha256 and whether it is the hulls, and the upload.
+    object: Option<((String, bool), GpuMesh)>,
     instances: wgpu::Buffer,
     instance_capacity: u64,
     targets: Option<Targets>,
@@ -168,19 +170,7 @@ impl Renderer {
             source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
         });
         let pipelines = Pipelines::new(&device, &shader, &layout, samples);
-        let upload = |m: mesh::Mesh| GpuMesh {
-            vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("vertices"),
-                contents: bytemuck::cast_slice(&m.vertices),
-                usage: wgpu::BufferUsages::VERTEX,
-            }),
-            indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("indices"),
-                contents: bytemuck::cast_slice(&m.indices),
-                usage: wgpu::BufferUsages::INDEX,
-            }),
-            count: m.indices.len() as u32,
-        };
+        let upload = |m: mesh::Mesh| upload(&device, m);
         // in Shape order
         let meshes = [
             upload(mesh::sphere(16, 24)),
@@ -201,6 +191,7 @@ impl Renderer {
             bind_group,
             pipelines,
             meshes,
+            object: None,
             instances,
             instance_capacity,
             targets: None,
@@ -254,6 +245,17 @@ impl Renderer {
     ) -> Result<Image> {
         let started = Instant::now();
         self.targets(width, height)?;
+        if let Some(m) = &list.object_mesh {
+            let key = (m.sha256.clone(), list.show_hulls);
+            if self.object.as_ref().is_none_or(|(k, _)| *k != key) {
+                let surface = if list.show_hulls {
+                    mesh::object_hulls(m)
+                } else {
+                    mesh::object_surface(m)
+                };
+                self.object = Some((key, upload(&self.device, surface)));
+            }
+        }
         let all = list.instances();
         if all.len() as u64 > self.instance_capacity {
             self.instance_capacity = (all.len() as u64).next_power_of_two();
@@ -334,7 +336,13 @@ impl Renderer {
                     if range.is_empty() {
                         continue;
                     }
-                    let m = &self.meshes[shape as usize];
+                    let m = match shape {
+                        Shape::Object => match &self.object {
+                            Some((_, m)) => m,
+                            None => continue,
+                        },
+                        _ => &self.meshes[shape as usize],
+                    };
                     pass.set_vertex_buffer(0, m.vertices.slice(..));
                     pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
                     pass.draw_indexed(0..m.count, 0, range.start as u32..range.end as u32);
@@ -606,5 +614,21 @@ impl Pipelines {
                 false,
             ),
         }
+    }
+}
+
+fn upload(device: &wgpu::Device, m: mesh::Mesh) -> GpuMesh {
+    GpuMesh {
+        vertices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("vertices"),
+            contents: bytemuck::cast_slice(&m.vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        }),
+        indices: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("indices"),
+            contents: bytemuck::cast_slice(&m.indices),
+            usage: wgpu::BufferUsages::INDEX,
+        }),
+        count: m.indices.len() as u32,
     }
 }

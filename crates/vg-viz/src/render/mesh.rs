@@ -162,6 +162,43 @@ pub fn quad() -> Mesh {
     m
 }
 
+/// Crease angle for shading mesh objects, degrees: a cube's edges stay sharp, a sphere's
+/// facets smooth.
+const CREASE_DEG: f64 = 40.0;
+
+fn shaded(s: vg_mesh::Shaded) -> Mesh {
+    Mesh {
+        vertices: s
+            .positions
+            .iter()
+            .zip(&s.normals)
+            .map(|(&pos, &normal)| Vertex {
+                pos,
+                normal,
+                stretch: 0.0,
+            })
+            .collect(),
+        indices: s.indices,
+    }
+}
+
+/// A mesh object's surface at λ = 1.
+pub fn object_surface(m: &vg_mesh::ObjectMesh) -> Mesh {
+    shaded(m.surface.shaded(CREASE_DEG))
+}
+
+/// A mesh object's collision hulls at λ = 1, each shaded flat.
+pub fn object_hulls(m: &vg_mesh::ObjectMesh) -> Mesh {
+    let mut out = Mesh::default();
+    for h in m.hull_surfaces() {
+        let part = shaded(h.shaded(1.0));
+        let base = out.vertices.len() as u32;
+        out.vertices.extend(part.vertices);
+        out.indices.extend(part.indices.iter().map(|i| i + base));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

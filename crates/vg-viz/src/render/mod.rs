@@ -76,6 +76,8 @@ pub struct RenderOptions {
     pub view: View,
     /// Draw the reference hand as a red ghost. Default true.
     pub reference_overlay: bool,
+    /// Draw a mesh object's collision hulls instead of its surface. Default false.
+    pub show_hulls: bool,
 }
 
 impl Default for RenderOptions {
@@ -85,6 +87,7 @@ impl Default for RenderOptions {
             height: 480,
             view: View::ThreeQuarter,
             reference_overlay: true,
+            show_hulls: false,
         }
     }
 }
@@ -124,7 +127,8 @@ impl Renderer {
         camera: &Camera,
         opts: &RenderOptions,
     ) -> Result<Image> {
-        let list = draw::DrawList::of(scene, camera, opts.reference_overlay);
+        let mut list = draw::DrawList::of(scene, camera, opts.reference_overlay);
+        list.show_hulls = opts.show_hulls;
         self.draw(&list, camera, opts.width, opts.height)
     }
 }
