@@ -89,13 +89,23 @@ fn settings(
             "object: at least one object is needed",
         ));
     }
-    cfg.object.kinds = object
-        .iter()
-        .map(|o| {
-            o.parse::<ObjectKind>()
-                .map_err(|e| value_error("object", e))
-        })
-        .collect::<PyResult<_>>()?;
+    match object.as_slice() {
+        // a mesh file: [env.object.mesh] of the config sets its other options
+        [one] if vg_env::ObjectConfig::is_mesh_path(one) => {
+            cfg.object.use_mesh(Path::new(one));
+            let m = cfg.object.mesh.as_ref().expect("just set");
+            vg_mesh::ObjectMesh::load(m).map_err(|e| value_error("object", e))?;
+        }
+        _ => {
+            cfg.object.kinds = object
+                .iter()
+                .map(|o| {
+                    o.parse::<ObjectKind>()
+                        .map_err(|e| value_error("object", e))
+                })
+                .collect::<PyResult<_>>()?;
+        }
+    }
     cfg.object.lambda_range = [lambda_range.0, lambda_range.1];
     cfg.validate().map_err(|e| value_error("settings", e))?;
     let hand_name = hand
@@ -605,7 +615,11 @@ fn evaluate<'py>(
     if !(jitter.is_finite() && jitter >= 0.0) {
         return Err(value_error("jitter", format!("must be >= 0, got {jitter}")));
     }
-    let kind: ObjectKind = object.parse().map_err(|e| value_error("object", e))?;
+    let kind = if vg_env::ObjectConfig::is_mesh_path(object) {
+        ObjectKind::Mesh
+    } else {
+        object.parse().map_err(|e| value_error("object", e))?
+    };
     let s = settings(
         reference,
         vec![object.to_string()],

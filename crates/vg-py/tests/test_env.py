@@ -289,3 +289,19 @@ def test_the_gil_is_released_while_the_pool_steps():
     # take (a full suite gave 0.22 of the pace alone, a lone run about 0.9): so the step is
     # judged against the GIL-holding thread measured in the same conditions
     assert stepping > 3 * holding, (stepping, holding, alone, len(steps))
+
+
+def test_a_mesh_file_is_an_object(tmp_path):
+    mug = vgrasp_root() / "assets/objects/mug.obj"
+    env = GraspEnv(object=mug, lambda_range=(1.0, 1.0))
+    obs, _ = env.reset(seed=0)
+    assert np.isfinite(obs).all()
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.isfinite(reward)
+    summary = vgrasp.evaluate(None, object=str(mug), lambda_=1.0, episodes=1)
+    assert summary["object"] == "mug.obj"
+    broken = tmp_path / "broken.stl"
+    broken.write_bytes(b"\x00not an stl")
+    with pytest.raises(ValueError, match="broken.stl"):
+        GraspEnv(object=broken)

@@ -15,12 +15,19 @@ from gymnasium.vector.utils import batch_space
 from vgrasp import _vgrasp
 
 
-def _objects(object: str | Sequence[str]) -> list[str]:
+def _objects(object: str | os.PathLike | Sequence[str]) -> list[str]:
+    if isinstance(object, os.PathLike):
+        return [os.fspath(object)]
+    if isinstance(object, str) and object.strip().lower().endswith(_MESH_EXTENSIONS):
+        return [object.strip()]
     if isinstance(object, str):
         return [o.strip() for o in object.split(",")]
     if isinstance(object, Sequence) and all(isinstance(o, str) for o in object):
         return list(object)
     raise TypeError(f"object: expected a name or a sequence of names, got {object!r}")
+
+
+_MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".glb", ".gltf")
 
 
 def _lambda_range(lambda_range: Sequence[float]) -> tuple[float, float]:
@@ -79,7 +86,9 @@ class GraspEnv(gym.Env):
         reference: a reference motion file (``vgrasp reconstruct``'s output); default the
             bundled sphere grasp.
         object: ``"sphere"``, ``"cube"``, ``"cylinder"``, or several (a list, or comma-separated),
-            sampled at each reset.
+            sampled at each reset; or a mesh file (``.obj``, ``.stl``, ``.ply``, ``.glb``,
+            ``.gltf``, as a string or a path), with its units, density and orientation from
+            ``config``'s ``[env.object.mesh]`` (docs/objects.md).
         lambda_range: the size factor range sampled at reset.
         hand: ``"normal"``, ``"long"``, ``"short"``, ``"irregular"`` or a hand-spec TOML; default
             the settings file's (``normal``).
