@@ -75,7 +75,7 @@ fi
 # Rebuilt when a source it is made of changed: the crate itself, the crates it links (vg-train,
 # without its learner, among them), the vendored rapier, the bundled assets they embed, the lock
 # file.
-py_sources="$(find crates/vg-py crates/vg-train crates/vg-recon crates/vg-viz crates/vg-cmaes crates/vg-env crates/vg-hand crates/vg-filter vendor/rapier3d \
+py_sources="$(find crates/vg-py crates/vg-train crates/vg-recon crates/vg-viz crates/vg-cmaes crates/vg-env crates/vg-mesh crates/vg-hand crates/vg-filter vendor/rapier3d \
     assets/config assets/reference assets/policy Cargo.lock -type f \( -name '*.rs' -o -name '*.py' -o -name '*.toml' \
     -o -name '*.json' -o -name '*.lock' -o -name '*.patch' -o -name '*.wgsl' \) -not -path '*/tests/*' | LC_ALL=C sort \
     | xargs sha256sum | sha256sum | cut -d' ' -f1)"

@@ -2,6 +2,7 @@
 
 mod demo;
 mod export;
+mod hand;
 mod install;
 mod learn;
 mod object;

@@ -5,6 +5,7 @@ mod demo;
 mod experiment;
 mod export;
 mod fsutil;
+mod handcmd;
 mod learn;
 mod object;
 mod onnx;
@@ -69,6 +70,9 @@ enum Command {
     Render(Box<render::RenderArgs>),
     /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
     Export(Box<export::ExportArgs>),
+    /// Hands fitted to a recording (`vgrasp hand fit keypoints.json -o myhand.toml`).
+    #[command(subcommand)]
+    Hand(handcmd::HandCommand),
     /// What a mesh file becomes as a grasp object: size, volume, mass, centre of mass and
     /// collision hulls; a preview PNG with -o.
     Object(Box<object::ObjectArgs>),
@@ -186,6 +190,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Object(args) => object::run(&args),
+        Command::Hand(cmd) => handcmd::run(&cmd),
         Command::ExportPolicy(args) => onnx::run(&args),
     };
     match result {

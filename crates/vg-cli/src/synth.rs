@@ -42,6 +42,10 @@ pub struct SynthArgs {
     /// Write the noiseless keyframed angles as CSV instead of noisy keypoints.
     #[arg(long)]
     pub clean: bool,
+    /// Pose the keypoints on this hand's bone lengths: normal, long, short, irregular, or a
+    /// spec TOML (default: the normal hand).
+    #[arg(long)]
+    pub hand: Option<String>,
 }
 
 /// Runs `vgrasp synth`.
@@ -59,7 +63,14 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         vg_filter::csv::write_csv(&motion)
     } else {
         let noise = NoiseConfig::default();
-        let kp = noisy_keypoints(&motion, &HandSkeleton::default(), &noise, args.seed);
+        let mut skeleton = HandSkeleton::default();
+        if let Some(h) = &args.hand {
+            let spec = vg_train::hand_spec(h)?;
+            for (i, &f) in vg_filter::FINGERS.iter().enumerate() {
+                skeleton.lengths[i] = spec.finger(f).scaled_lengths().map(|l| 100.0 * l);
+            }
+        }
+        let kp = noisy_keypoints(&motion, &skeleton, &noise, args.seed);
         let meta = serde_json::json!({
             "source": "vgrasp synth",
             "grasp": kind.name(),
@@ -68,6 +79,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
             "n_frames": kp.frames.len(),
             "n_detected": kp.detected(),
             "skeleton": "vg_filter::angles::HandSkeleton::default()",
+            "bone_lengths_cm": skeleton.lengths,
             "hand": "right",
         });
         kp.to_json(meta)

@@ -38,6 +38,7 @@
 
 pub mod anchor;
 pub mod error;
+pub mod fit;
 pub mod kinematics;
 pub mod morphology;
 pub mod sim;

@@ -1,0 +1,86 @@
+//! `vgrasp hand fit` (issue 21).
+
+use crate::{fails, ok, ok_json, shared};
+
+#[test]
+fn a_synthetic_long_hand_is_recovered_within_two_percent_and_drives_eval() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(
+        d,
+        &[
+            "synth",
+            "sphere",
+            "--seconds",
+            "10",
+            "--hand",
+            "long",
+            "-o",
+            "kp.json",
+        ],
+    );
+    let fit = ok_json(d, &["hand", "fit", "kp.json", "-o", "mine.toml", "--json"]);
+    let long = vg_hand::Morphology::Long.spec();
+    for (f, finger) in vg_filter::FINGERS.iter().enumerate() {
+        let want = long.finger(*finger).scaled_lengths();
+        for p in 0..3 {
+            let got = fit["lengths"][f][p].as_f64().unwrap();
+            assert!(
+                (got / want[p] - 1.0).abs() < 0.02,
+                "finger {f} bone {p}: {got} vs {}",
+                want[p]
+            );
+        }
+    }
+    let spec = vg_hand::HandSpec::from_toml_file(d.join("mine.toml")).unwrap();
+    assert!((spec.index.scaled_lengths()[0] / long.index.scaled_lengths()[0] - 1.0).abs() < 0.02);
+    let e = ok_json(
+        d,
+        &["eval", "--hand", "mine.toml", "--episodes", "1", "--json"],
+    );
+    assert!(e["sim"].as_f64().unwrap() > 0.0, "{e}");
+}
+
+#[test]
+fn the_shared_video_keypoints_fit_an_adult_hand() {
+    let Some(kp) = shared("hand-video/human_joint_right.json") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let fit = ok_json(
+        dir.path(),
+        &[
+            "hand",
+            "fit",
+            kp.to_str().unwrap(),
+            "-o",
+            "h.toml",
+            "--json",
+        ],
+    );
+    // each finger's MCP-to-tip length (the thumb's CMC-to-tip) within 20% of the normal hand's,
+    // an adult's (docs/hand-fit.md)
+    for f in 0..5 {
+        let got: f64 = (0..3).map(|p| fit["lengths"][f][p].as_f64().unwrap()).sum();
+        let normal: f64 = (0..3).map(|p| fit["normal"][f][p].as_f64().unwrap()).sum();
+        assert!(
+            (got / normal - 1.0).abs() < 0.2,
+            "finger {f}: {got} vs {normal}: {fit}"
+        );
+    }
+    let kept = fit["frames"][1].as_u64().unwrap();
+    assert!(kept > 100, "{fit}");
+}
+
+#[test]
+fn hand_fit_refuses_what_it_cannot_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("v.mp4"), b"").unwrap();
+    let e = fails(d, &["hand", "fit", "v.mp4", "-o", "h.toml"]);
+    assert!(e.contains("vgrasp pose"), "{e}");
+    std::fs::write(d.join("bad.json"), "{\"frames\": [[[0, 0]]]}").unwrap();
+    let e = fails(d, &["hand", "fit", "bad.json", "-o", "h.toml"]);
+    assert!(e.contains("bad.json"), "{e}");
+    assert!(!d.join("h.toml").exists());
+}
