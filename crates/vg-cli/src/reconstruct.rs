@@ -249,13 +249,20 @@ fn read_input(
         format: Some(vg_recon::InputFormat::Keypoints),
         ..opts.clone()
     };
-    let mut input = vg_recon::read_input(stage.path(), &kp_opts)?;
+    // messages name the user's video, not the staged keypoints file
+    let temp = stage.path().display().to_string();
+    let shown = format!("{} (its keypoints)", path.display());
+    let mut input = vg_recon::read_input(stage.path(), &kp_opts)
+        .map_err(|e| anyhow::anyhow!("{}", format!("{e:#}").replace(&temp, &shown)))?;
+    for n in &mut input.notes {
+        *n = n.replace(&temp, &shown);
+    }
     input.path.clone_from(path);
     input.format = vg_recon::InputFormat::Video;
     if args.keypoints_out.is_some() {
         staged.push(stage);
     }
-    input.details = serde_json::json!({"pose": {"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds}});
+    input.details["pose"] = serde_json::json!({"frames": summary.n_frames, "detected": summary.n_detected, "seconds": summary.seconds});
     Ok(input)
 }
 

@@ -186,6 +186,7 @@ pub fn bvh_to_keypoints(
     Ok(Keypoints {
         fps: 1.0 / bvh.frame_time,
         frames,
+        scores: Vec::new(),
     })
 }
 

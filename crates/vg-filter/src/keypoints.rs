@@ -20,6 +20,9 @@ pub struct Keypoints {
     pub fps: f64,
     /// Per frame, the 21 landmarks in metres, or `None` when not detected.
     pub frames: Vec<Option<[V3; NUM_KEYPOINTS]>>,
+    /// Per frame, the estimator's detection score (`"score"`, 0-1) where the file gives one;
+    /// empty when it gives none.
+    pub scores: Vec<Option<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -50,6 +53,8 @@ struct ObjectFrame {
     detected: Option<bool>,
     #[serde(default)]
     world: Option<Vec<V3>>,
+    #[serde(default)]
+    score: Option<f64>,
 }
 
 /// Finds the first character of the first element of the top-level `"frames"` array, to tell
@@ -91,10 +96,16 @@ impl Keypoints {
         if text.trim().is_empty() {
             return Err(FilterError::parse(path, "line 1", "the file is empty"));
         }
-        let (fps, frames) = match frames_layout(text) {
+        let (fps, frames, scores) = match frames_layout(text) {
             Some('{') => {
                 let f: ObjectFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
                 let fps = f.fps.or(f.meta.and_then(|m| m.fps)).unwrap_or(default_fps);
+                let scores: Vec<Option<f64>> = f.frames.iter().map(|fr| fr.score).collect();
+                let scores = if scores.iter().any(Option::is_some) {
+                    scores
+                } else {
+                    Vec::new()
+                };
                 let frames = f
                     .frames
                     .into_iter()
@@ -109,7 +120,7 @@ impl Keypoints {
                         (_, Some(w)) => check_frame(path, t, &w).map(Some),
                     })
                     .collect::<Result<Vec<_>, _>>()?;
-                (fps, frames)
+                (fps, frames, scores)
             }
             _ => {
                 let f: PlainFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
@@ -119,7 +130,7 @@ impl Keypoints {
                     .enumerate()
                     .map(|(t, pts)| check_frame(path, t, pts).map(Some))
                     .collect::<Result<Vec<_>, _>>()?;
-                (f.fps.unwrap_or(default_fps), frames)
+                (f.fps.unwrap_or(default_fps), frames, Vec::new())
             }
         };
         if frames.is_empty() {
@@ -132,7 +143,11 @@ impl Keypoints {
                 format!("must be positive, got {fps}"),
             ));
         }
-        Ok(Keypoints { fps, frames })
+        Ok(Keypoints {
+            fps,
+            frames,
+            scores,
+        })
     }
 
     /// Reads and parses a keypoints JSON file.
@@ -188,6 +203,199 @@ pub struct Converted {
     /// Indices of frames without a usable detection, filled by linear interpolation of the
     /// angles (or held from the nearest detection at the ends).
     pub filled: Vec<usize>,
+    /// The same frames with why each was not used.
+    pub missing: Vec<(usize, Missing)>,
+}
+
+impl Converted {
+    /// The longest run of consecutive filled frames, `(first, length)`; `None` without any.
+    pub fn longest_gap(&self) -> Option<(usize, usize)> {
+        longest_run(&self.filled)
+    }
+}
+
+/// The longest run of consecutive values in sorted `frames`, `(first, length)`.
+pub fn longest_run(frames: &[usize]) -> Option<(usize, usize)> {
+    let mut best: Option<(usize, usize)> = None;
+    let mut i = 0;
+    while i < frames.len() {
+        let mut j = i;
+        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
+            j += 1;
+        }
+        if best.is_none_or(|(_, n)| j - i + 1 > n) {
+            best = Some((frames[i], j - i + 1));
+        }
+        i = j + 1;
+    }
+    best
+}
+
+/// Why a frame's keypoints were not used (its angles are then interpolated).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case", tag = "reason")]
+pub enum Missing {
+    /// The estimator found no hand.
+    NotDetected,
+    /// The hand's keypoints make no hand frame (coincident or collinear palm points).
+    Degenerate,
+    /// The detection score is below [`Screening::min_score`].
+    LowScore {
+        /// The score.
+        score: f64,
+    },
+    /// An angle no hand can make: outside [`Screening::flexion_deg`] or
+    /// [`Screening::abduction_deg`].
+    Impossible {
+        /// The joint ([`crate::JOINT_NAMES`] order).
+        joint: usize,
+        /// Its angle, degrees.
+        deg: f64,
+    },
+    /// A jump no hand makes: the frame sticks out from both its neighbours by more than
+    /// [`Screening::max_speed_deg_s`] allows, on the same side.
+    Jump {
+        /// The joint.
+        joint: usize,
+        /// Its jump from the frame before, degrees.
+        deg: f64,
+    },
+}
+
+impl Missing {
+    /// A short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Missing::NotDetected => "not detected",
+            Missing::Degenerate => "degenerate",
+            Missing::LowScore { .. } => "low score",
+            Missing::Impossible { .. } => "impossible angle",
+            Missing::Jump { .. } => "impossible jump",
+        }
+    }
+}
+
+/// What makes a detected frame *missing* (see [`keypoints_to_motion_screened`]): an estimator's
+/// mis-detections, which no hand can make, are interpolated like undetected frames instead of
+/// being clipped into a plausible-looking pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Screening {
+    /// Lowest detection score kept. Default 0.5.
+    pub min_score: f64,
+    /// The flexion angles (`*_x`) a hand can make, degrees. Default `[-45, 135]`: wider than
+    /// Table 1 (whose distal joints stop at 45°, while the shared video's little finger bends
+    /// its last joint to 95-104° for 0.6 s in a pinch), narrower than a mis-detection (a ring
+    /// knuckle at 157° and then −175° one frame later).
+    pub flexion_deg: [f64; 2],
+    /// The largest abduction (`*_z`) a hand makes, degrees, `[fingers, thumb]`: ±60 for the
+    /// fingers (Table 1: ±20), ±90 for the thumb (Table 1: ±50).
+    pub abduction_deg: [f64; 2],
+    /// Fastest a joint turns, degrees per second. Default 1800 (60° between frames at 30 Hz;
+    /// the fastest finger flexions are about 1000°/s).
+    pub max_speed_deg_s: f64,
+}
+
+impl Default for Screening {
+    fn default() -> Self {
+        Screening {
+            min_score: 0.5,
+            flexion_deg: [-45.0, 135.0],
+            abduction_deg: [60.0, 90.0],
+            max_speed_deg_s: 1800.0,
+        }
+    }
+}
+
+/// [`keypoints_to_motion`] after screening the detections (see [`Screening`]); every frame not
+/// used is in [`Converted::missing`] with its reason.
+pub fn keypoints_to_motion_screened(
+    kp: &Keypoints,
+    hand: Handedness,
+    path: &Path,
+    screen: &Screening,
+) -> Result<Converted, FilterError> {
+    let mut reasons: Vec<Option<Missing>> = vec![None; kp.frames.len()];
+    let mut raw: Vec<Option<[f64; NUM_JOINTS]>> = Vec::with_capacity(kp.frames.len());
+    for (t, f) in kp.frames.iter().enumerate() {
+        let Some(p) = f else {
+            reasons[t] = Some(Missing::NotDetected);
+            raw.push(None);
+            continue;
+        };
+        if let Some(Some(score)) = kp.scores.get(t)
+            && *score < screen.min_score
+        {
+            reasons[t] = Some(Missing::LowScore { score: *score });
+            raw.push(None);
+            continue;
+        }
+        let Ok(a) = angles_from_keypoints(p, hand) else {
+            reasons[t] = Some(Missing::Degenerate);
+            raw.push(None);
+            continue;
+        };
+        let out = (0..NUM_JOINTS).find(|&j| {
+            // the abduction angles are each finger's second; the thumb's is joint 1
+            let [lo, hi] = if j % 4 == 1 {
+                let r = if j == 1 {
+                    screen.abduction_deg[1]
+                } else {
+                    screen.abduction_deg[0]
+                };
+                [-r, r]
+            } else {
+                screen.flexion_deg
+            };
+            a[j] < lo || a[j] > hi
+        });
+        if let Some(j) = out {
+            reasons[t] = Some(Missing::Impossible {
+                joint: j,
+                deg: a[j],
+            });
+            raw.push(None);
+            continue;
+        }
+        raw.push(Some(a));
+    }
+    // spikes: a frame off both its kept neighbours, the same way, faster than a hand turns
+    let kept: Vec<usize> = (0..raw.len()).filter(|&t| raw[t].is_some()).collect();
+    let per_frame = screen.max_speed_deg_s / kp.fps;
+    let mut spikes = Vec::new();
+    for w in kept.windows(3) {
+        let (p, t, n) = (w[0], w[1], w[2]);
+        let (ap, at, an) = (
+            raw[p].expect("kept"),
+            raw[t].expect("kept"),
+            raw[n].expect("kept"),
+        );
+        let spike = (0..NUM_JOINTS).find(|&j| {
+            let (d0, d1) = (at[j] - ap[j], at[j] - an[j]);
+            d0.abs() > per_frame * (t - p) as f64
+                && d1.abs() > per_frame * (n - t) as f64
+                && d0.signum() == d1.signum()
+        });
+        if let Some(j) = spike {
+            spikes.push((
+                t,
+                Missing::Jump {
+                    joint: j,
+                    deg: at[j] - ap[j],
+                },
+            ));
+        }
+    }
+    for (t, m) in spikes {
+        reasons[t] = Some(m);
+        raw[t] = None;
+    }
+    let mut c = fill(kp, raw, path)?;
+    c.missing = reasons
+        .into_iter()
+        .enumerate()
+        .filter_map(|(t, r)| r.map(|r| (t, r)))
+        .collect();
+    Ok(c)
 }
 
 /// Converts keypoints to joint angles (see [`crate::angles`] for the conventions). Frames without a
@@ -203,6 +411,30 @@ pub fn keypoints_to_motion(
         .iter()
         .map(|f| f.as_ref().and_then(|p| angles_from_keypoints(p, hand).ok()))
         .collect();
+    let mut c = fill(kp, raw, path)?;
+    c.missing = c
+        .filled
+        .iter()
+        .map(|&t| {
+            (
+                t,
+                if kp.frames[t].is_some() {
+                    Missing::Degenerate
+                } else {
+                    Missing::NotDetected
+                },
+            )
+        })
+        .collect();
+    Ok(c)
+}
+
+/// Fills the `None` frames of `raw` by linear interpolation (held at the ends).
+fn fill(
+    kp: &Keypoints,
+    raw: Vec<Option<[f64; NUM_JOINTS]>>,
+    path: &Path,
+) -> Result<Converted, FilterError> {
     let known: Vec<usize> = (0..raw.len()).filter(|&t| raw[t].is_some()).collect();
     if known.is_empty() {
         return Err(FilterError::parse(
@@ -240,6 +472,7 @@ pub fn keypoints_to_motion(
     Ok(Converted {
         motion: Motion::new(kp.fps, frames)?,
         filled,
+        missing: Vec::new(),
     })
 }
 
@@ -310,6 +543,7 @@ mod tests {
         let kp = Keypoints {
             fps: 25.0,
             frames: vec![Some(pts), None],
+            scores: Vec::new(),
         };
         let back = Keypoints::parse(
             &kp.to_json(serde_json::json!({"source": "test"})),

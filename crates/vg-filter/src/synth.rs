@@ -203,6 +203,7 @@ pub fn noisy_keypoints(
     Keypoints {
         fps: motion.fps,
         frames,
+        scores: Vec::new(),
     }
 }
 

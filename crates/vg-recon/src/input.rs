@@ -93,7 +93,13 @@ pub struct RawInput {
     pub details: serde_json::Value,
     /// The input frames `grasp_auto` chose, `[first, last]`.
     pub window: Option<(usize, usize)>,
+    /// Input frames made up by interpolation (keypoints without a usable detection), sorted.
+    pub missing: Vec<usize>,
 }
+
+/// The longest run of made-up frames a reconstruction accepts, s: a longer one is no motion of
+/// the person's, so [`RawInput::selected`] refuses it and names a window without it.
+pub const MAX_GAP_S: f64 = 0.5;
 
 /// Whether `path` is a video, by its extension.
 pub fn is_video(path: &Path) -> bool {
@@ -251,6 +257,7 @@ pub fn read_input(path: &Path, opts: &InputOptions) -> Result<RawInput> {
     let mut notes = Vec::new();
     let mut details = serde_json::Value::Null;
     let mut window = None;
+    let mut missing = Vec::new();
     let motion = match format {
         InputFormat::Video => bail!(
             "{}: a video; run the pose step on it first (`vgrasp pose`) and read its keypoints",
@@ -258,15 +265,37 @@ pub fn read_input(path: &Path, opts: &InputOptions) -> Result<RawInput> {
         ),
         InputFormat::Keypoints => {
             let kp = Keypoints::read(path, opts.fps)?;
-            let c = keypoints_to_motion(&kp, opts.hand, path)?;
+            let c = vg_filter::keypoints::keypoints_to_motion_screened(
+                &kp,
+                opts.hand,
+                path,
+                &vg_filter::keypoints::Screening::default(),
+            )?;
             if !c.filled.is_empty() {
+                let mut by: std::collections::BTreeMap<&str, usize> = Default::default();
+                for (_, m) in &c.missing {
+                    *by.entry(m.name()).or_default() += 1;
+                }
+                let reasons: Vec<String> = by.iter().map(|(k, n)| format!("{n} {k}")).collect();
+                let (first, len) = c.longest_gap().expect("some frames were filled");
                 notes.push(format!(
-                    "{}: {} of {} frames had no detection and were interpolated",
+                    "{}: {} of {} frames made up by interpolation ({}); the longest gap is {} frames ({:.2} s) from frame {first} ({:.2} s)",
                     path.display(),
                     c.filled.len(),
-                    kp.frames.len()
+                    kp.frames.len(),
+                    reasons.join(", "),
+                    len,
+                    len as f64 / kp.fps,
+                    first as f64 / kp.fps
                 ));
+                details["missing"] = serde_json::json!({
+                    "frames": c.filled.len(),
+                    "by_reason": by,
+                    "longest_gap": {"first": first, "frames": len, "seconds": len as f64 / kp.fps},
+                    "rejected": c.missing.iter().filter(|(_, m)| !matches!(m, vg_filter::keypoints::Missing::NotDetected)).map(|(t, m)| serde_json::json!({"frame": t, "why": m})).collect::<Vec<_>>(),
+                });
             }
+            missing = c.filled.clone();
             c.motion
         }
         InputFormat::Bvh => {
@@ -310,6 +339,7 @@ pub fn read_input(path: &Path, opts: &InputOptions) -> Result<RawInput> {
         notes,
         details,
         window,
+        missing,
     })
 }
 
@@ -335,6 +365,31 @@ impl RawInput {
                 )
             }
         };
+        // a gap too long to make up, inside the part kept
+        let inside: Vec<usize> = self
+            .missing
+            .iter()
+            .copied()
+            .filter(|&t| t >= start && t < end)
+            .collect();
+        if let Some((first, len)) = vg_filter::keypoints::longest_run(&inside)
+            && len as f64 / m.fps > MAX_GAP_S
+        {
+            let kept: Vec<usize> = (start..end)
+                .filter(|t| self.missing.binary_search(t).is_err())
+                .collect();
+            let (a, k) = vg_filter::keypoints::longest_run(&kept).unwrap_or((start, 0));
+            anyhow::bail!(
+                "{}: frames {first}-{} ({:.2}-{:.2} s) have no usable hand: {:.2} s is too long a gap to interpolate (over {MAX_GAP_S} s); choose a window without it with --start/--end (the longest stretch with a hand is --start {:.2}s --end {:.2}s)",
+                self.path.display(),
+                first + len - 1,
+                first as f64 / m.fps,
+                (first + len) as f64 / m.fps,
+                len as f64 / m.fps,
+                a as f64 / m.fps,
+                (a + k) as f64 / m.fps
+            );
+        }
         let m = if start > 0 || end < n {
             m.window(start, end)
                 .map_err(|e| anyhow::anyhow!("{}: {what}: {e}", self.path.display()))?

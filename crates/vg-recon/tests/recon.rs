@@ -154,3 +154,70 @@ fn bad_inputs_are_named() {
     let raw = Motion::new(30.0, vec![[0.0; NUM_JOINTS]; 10]).unwrap();
     assert!(reconstruct(raw, &cfg, Stage::Final, |_, _| {}).is_err());
 }
+
+/// A recording with mis-detections an estimator makes: an impossible angle, a one-frame jump, a
+/// low score, and a gap too long to make up.
+#[test]
+fn mis_detections_are_found_reported_and_a_long_gap_refused() {
+    use vg_filter::angles::HandSkeleton;
+    use vg_filter::synth::{GraspKind, NoiseConfig, keyframed, noisy_keypoints};
+    let mut m = keyframed(GraspKind::Sphere, 30.0, 3.0);
+    m.frames[10][14] = 170.0; // a ring PIP folded back: no hand
+    m.frames[20][4] += 75.0; // an index knuckle for one frame
+    let quiet = NoiseConfig {
+        jitter_m: 0.0,
+        outlier_rate: 0.0,
+        dropout_rate: 0.0,
+        ..NoiseConfig::default()
+    };
+    let mut kp = noisy_keypoints(&m, &HandSkeleton::default(), &quiet, 0);
+    for f in &mut kp.frames[50..70] {
+        *f = None; // 0.67 s without a hand
+    }
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&kp.to_json(serde_json::json!({}))).unwrap();
+    for (t, f) in doc["frames"].as_array_mut().unwrap().iter_mut().enumerate() {
+        f["score"] = serde_json::json!(if t == 30 { 0.2 } else { 0.95 });
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("wild.keypoints.json");
+    std::fs::write(&path, doc.to_string()).unwrap();
+
+    let opts = InputOptions::default();
+    let input = read_input(&path, &opts).unwrap();
+    let note = input.notes.join("\n");
+    assert!(note.contains("wild.keypoints.json"), "{note}");
+    for reason in [
+        "1 impossible angle",
+        "1 impossible jump",
+        "1 low score",
+        "20 not detected",
+    ] {
+        assert!(note.contains(reason), "{reason}: {note}");
+    }
+    assert!(note.contains("longest gap is 20 frames"), "{note}");
+    let rejected = &input.details["missing"]["rejected"];
+    let frames: Vec<u64> = rejected
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["frame"].as_u64().unwrap())
+        .collect();
+    assert_eq!(frames, vec![10, 20, 30], "{rejected}");
+    // the mis-detections are interpolated, not clipped into the pose
+    assert!(input.motion.frames[10][14] < 100.0);
+    assert!((input.motion.frames[20][4] - m.frames[20][4] + 75.0).abs() < 5.0);
+    // the whole take has the 0.67 s gap: refused, with a window that avoids it
+    let e = input.selected(&opts).unwrap_err().to_string();
+    assert!(
+        e.contains("wild.keypoints.json")
+            && e.contains("--start/--end")
+            && e.contains("frames 50-69"),
+        "{e}"
+    );
+    let before = InputOptions {
+        end: Some("1.6s".into()),
+        ..InputOptions::default()
+    };
+    assert_eq!(input.selected(&before).unwrap().len(), 48);
+}
