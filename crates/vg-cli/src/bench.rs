@@ -15,6 +15,7 @@ use clap::{Args, ValueEnum};
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 use vg_env::{ACT_DIM, EnvConfig, EnvPool, ObjectKind};
+use vg_filter::stats::median;
 use vg_filter::synth::{GraspKind, keyframed};
 use vg_hand::anchor::{self, AnchorScene};
 use vg_hand::{HandSpec, NUM_JOINTS, SimConfig};
@@ -333,17 +334,6 @@ impl Drop for MujocoSide {
         // Between measurements it only waits for input: stop it.
         self.child.kill().ok();
         self.child.wait().ok();
-    }
-}
-
-/// The median of `v` (the mean of the two middle values for an even count); sorts `v`.
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 

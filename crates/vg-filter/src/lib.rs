@@ -27,6 +27,7 @@ pub mod keypoints;
 pub mod limits;
 pub mod motion;
 pub mod reference;
+pub mod stats;
 pub mod synth;
 
 pub use error::FilterError;

@@ -26,7 +26,8 @@
 //! and the proximal ones shorter (docs/hand-fit.md gives the shared video's figures).
 
 use serde::Serialize;
-use vg_filter::{FINGER_NAMES, FINGERS};
+use vg_filter::FINGERS;
+use vg_filter::stats::median;
 
 use crate::HandSpec;
 
@@ -66,16 +67,6 @@ pub struct HandFit {
     pub palm: [f64; 2],
     /// Frames with a detection, and of those the frames kept.
     pub frames: [usize; 2],
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// Fits a hand to the detected frames of 21-point keypoints in metres; `None` frames are
@@ -186,7 +177,6 @@ pub fn fit_keypoints(frames: &[Option<[[f64; 3]; 21]>]) -> Result<HandFit, Strin
     spec.tip_radius *= ratios;
     spec.validate()
         .map_err(|e| format!("the fitted hand is not valid: {e}"))?;
-    debug_assert_eq!(FINGER_NAMES.len(), 5);
     Ok(HandFit {
         spec,
         lengths,
