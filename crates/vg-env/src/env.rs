@@ -690,7 +690,7 @@ pub struct GraspEnv {
     kind: ObjectKind,
     lambda: f64,
     /// The mesh of the kind `mesh`, when the settings name one.
-    mesh: Option<std::sync::Arc<vg_mesh::ObjectMesh>>,
+    mesh: Option<MeshBody>,
     /// This episode's object placement offset (palm frame, m).
     offset: Vector3<f64>,
     /// Where the object's centre sits without the offset (palm frame, m).
@@ -730,10 +730,10 @@ impl GraspEnv {
         );
         let n = reference.steps() + 1;
         let mesh = match &cfg.object.mesh {
-            Some(m) => Some(
+            Some(m) => Some(MeshBody::new(
                 vg_mesh::ObjectMesh::load(m)
                     .map_err(|e| EnvError::Config(format!("object.mesh: {e}")))?,
-            ),
+            )),
             None => None,
         };
         Ok(GraspEnv {
@@ -837,9 +837,9 @@ impl GraspEnv {
 
     /// The object's size at λ = 1, m: the base size, or the mesh's largest extent.
     fn base_size(&self) -> f64 {
-        match (self.kind, &self.mesh) {
-            (ObjectKind::Mesh, Some(m)) => m.size,
-            _ => self.cfg.object.base_size,
+        match self.episode_mesh() {
+            Some(m) => m.size,
+            None => self.cfg.object.base_size,
         }
     }
 
@@ -848,9 +848,9 @@ impl GraspEnv {
     }
 
     /// The mesh, when this episode's object is it.
-    fn episode_mesh(&self) -> Option<&vg_mesh::ObjectMesh> {
+    fn episode_mesh(&self) -> Option<&std::sync::Arc<vg_mesh::ObjectMesh>> {
         match self.kind {
-            ObjectKind::Mesh => self.mesh.as_deref(),
+            ObjectKind::Mesh => self.mesh.as_ref().map(|b| &b.mesh),
             _ => None,
         }
     }
@@ -901,8 +901,8 @@ impl GraspEnv {
         let o = &self.cfg.object;
         let centre = self.object_centre(self.offset);
         let h = o.half_extents(self.kind, size).map(|h| h as f32);
-        let shape = match (self.kind, self.episode_mesh()) {
-            (ObjectKind::Mesh, Some(m)) => mesh_collider(m, self.lambda),
+        let shape = match (self.kind, &self.mesh) {
+            (ObjectKind::Mesh, Some(m)) => m.collider(self.lambda),
             (ObjectKind::Sphere, _) => ColliderBuilder::ball(h[0]).mass(o.mass as f32),
             (ObjectKind::Cube, _) => ColliderBuilder::cuboid(h[0], h[1], h[2]).mass(o.mass as f32),
             // rapier's cylinder axis is its Y, as the shape frame's
@@ -1356,9 +1356,7 @@ impl GraspEnv {
                 lambda: self.lambda,
                 size,
                 half_extents,
-                mesh: self
-                    .episode_mesh()
-                    .map(|_| self.mesh.clone().expect("a mesh episode")),
+                mesh: self.episode_mesh().cloned(),
             },
         })
     }
@@ -1403,36 +1401,58 @@ impl Measured {
     }
 }
 
-/// The collider of a mesh object at size factor `lambda`: its hulls scaled about the centre of
-/// mass, with the mass properties of the closed mesh itself (not of the hulls, whose volume is
-/// off by [`vg_mesh::ObjectMesh::volume_error`]).
-fn mesh_collider(m: &vg_mesh::ObjectMesh, lambda: f64) -> ColliderBuilder {
-    use rapier3d::parry::mass_properties::MassProperties;
-    use rapier3d::prelude::{Pose, SharedShape, Vector as RVector};
-    let point = |v: &[f64; 3]| {
-        RVector::new(
-            (lambda * v[0]) as f32,
-            (lambda * v[1]) as f32,
-            (lambda * v[2]) as f32,
-        )
-    };
-    let parts: Vec<(Pose, SharedShape)> = m
-        .hulls
-        .iter()
-        .filter_map(|h| {
-            let pts: Vec<RVector> = h.iter().map(point).collect();
-            SharedShape::convex_hull(&pts).map(|s| (Pose::IDENTITY, s))
-        })
-        .collect();
-    let vertices: Vec<RVector> = m.surface.vertices.iter().map(point).collect();
-    let density = (m.mass / m.volume) as f32;
-    let mut props = MassProperties::from_trimesh(density, &vertices, &m.surface.triangles);
-    if m.hull_stands_in {
-        // an open surface has no volume of its own: the hull's mass properties stand in
-        let hull: Vec<RVector> = m.hulls.iter().flatten().map(point).collect();
-        if let Some(s) = SharedShape::convex_hull(&hull) {
-            props = s.mass_properties(density);
-        }
+/// A mesh object ready for the physics: its hulls as convex polyhedra at λ = 1, made once
+/// per environment instead of at every reset.
+struct MeshBody {
+    mesh: std::sync::Arc<vg_mesh::ObjectMesh>,
+    hulls: Vec<rapier3d::parry::shape::ConvexPolyhedron>,
+}
+
+impl MeshBody {
+    fn new(mesh: std::sync::Arc<vg_mesh::ObjectMesh>) -> MeshBody {
+        use rapier3d::prelude::Vector as RVector;
+        let hulls = mesh
+            .hulls
+            .iter()
+            .filter_map(|h| {
+                let pts: Vec<RVector> = h
+                    .iter()
+                    .map(|v| RVector::new(v[0] as f32, v[1] as f32, v[2] as f32))
+                    .collect();
+                rapier3d::parry::shape::ConvexPolyhedron::from_convex_hull(&pts)
+            })
+            .collect();
+        MeshBody { mesh, hulls }
     }
-    ColliderBuilder::compound(parts).mass_properties(props)
+
+    /// The collider at size factor `lambda`: the hulls scaled about the centre of mass, with
+    /// the mass properties of the closed mesh itself (not of the hulls, whose volume is off by
+    /// [`vg_mesh::ObjectMesh::volume_error`]), or of its one hull where that stands in for an
+    /// open surface.
+    fn collider(&self, lambda: f64) -> ColliderBuilder {
+        use rapier3d::parry::mass_properties::MassProperties;
+        use rapier3d::prelude::{Pose, SharedShape, Vector as RVector};
+        let m = &self.mesh;
+        let scale = RVector::splat(lambda as f32);
+        let parts: Vec<(Pose, SharedShape)> = self
+            .hulls
+            .iter()
+            .filter_map(|h| h.clone().scaled(scale))
+            .map(|h| (Pose::IDENTITY, SharedShape::new(h)))
+            .collect();
+        let density = (m.mass / m.volume) as f32;
+        let props = match (m.hull_stands_in, parts.first()) {
+            (true, Some((_, hull))) => hull.mass_properties(density),
+            _ => {
+                let vertices: Vec<RVector> = m
+                    .surface
+                    .vertices
+                    .iter()
+                    .map(|v| RVector::new(v[0] as f32, v[1] as f32, v[2] as f32) * scale)
+                    .collect();
+                MassProperties::from_trimesh(density, &vertices, &m.surface.triangles)
+            }
+        };
+        ColliderBuilder::compound(parts).mass_properties(props)
+    }
 }
