@@ -257,6 +257,7 @@ struct Prims {
     cubes: Vec<Value>,
     spheres: Vec<Value>,
     cylinders: Vec<Value>,
+    triangles: Vec<Value>,
 }
 
 impl Prims {
@@ -294,15 +295,21 @@ fn z_to_y() -> UnitQuaternion<f64> {
 }
 
 fn entity(id: &str, ns: u64, p: Prims, meta: &[(&str, String)]) -> Value {
+    framed_entity(id, WORLD_FRAME, ns, p, meta)
+}
+
+/// An entity in `frame`: one other than the world's is followed as `/tf` moves it
+/// (`frame_locked`).
+fn framed_entity(id: &str, frame: &str, ns: u64, p: Prims, meta: &[(&str, String)]) -> Value {
     let metadata: Vec<Value> = meta
         .iter()
         .map(|(k, v)| json!({"key": k, "value": v}))
         .collect();
     json!({
-        "timestamp": time(ns), "frame_id": WORLD_FRAME, "id": id,
-        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": metadata,
+        "timestamp": time(ns), "frame_id": frame, "id": id,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": frame != WORLD_FRAME, "metadata": metadata,
         "arrows": [], "cubes": p.cubes, "spheres": p.spheres, "cylinders": p.cylinders,
-        "lines": [], "triangles": [], "texts": [], "models": [],
+        "lines": [], "triangles": p.triangles, "texts": [], "models": [],
     })
 }
 
@@ -389,19 +396,20 @@ fn object_mesh(m: &vg_mesh::ObjectMesh, lambda: f64, ns: u64) -> Value {
         .map(|v| json!({"x": lambda * v[0], "y": lambda * v[1], "z": lambda * v[2]}))
         .collect();
     let indices: Vec<u32> = m.surface.triangles.iter().flatten().copied().collect();
-    let identity = Isometry3::identity();
+    let surface = Prims {
+        triangles: vec![json!({
+            "pose": pose(&Isometry3::identity()), "points": points,
+            "color": rgba(color::OBJECT), "colors": [], "indices": indices,
+        })],
+        ..Prims::default()
+    };
+    let meta = [
+        ("file", m.path.display().to_string()),
+        ("sha256", m.sha256.clone()),
+    ];
     json!({
         "deletions": [],
-        "entities": [{
-            "timestamp": time(ns), "frame_id": "object", "id": "object_mesh",
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true,
-            "metadata": [{"key": "file", "value": m.path.display().to_string()},
-                         {"key": "sha256", "value": m.sha256}],
-            "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
-            "triangles": [{"pose": pose(&identity), "points": points, "color": rgba(color::OBJECT),
-                           "colors": [], "indices": indices}],
-            "texts": [], "models": [],
-        }],
+        "entities": [framed_entity("object_mesh", "object", ns, surface, &meta)],
     })
 }
 
