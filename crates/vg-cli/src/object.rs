@@ -59,15 +59,16 @@ struct Report {
 /// Runs `vgrasp object`.
 #[allow(clippy::print_stdout)]
 pub fn run(args: &ObjectArgs) -> Result<()> {
-    let mut env = vg_train::RunConfig::default().env;
-    let kind =
-        crate::learn::object_kind(&args.mesh.display().to_string(), &args.options, &mut env)?;
+    let path = args.mesh.display().to_string();
     anyhow::ensure!(
-        kind == ObjectKind::Mesh,
-        "{}: not a mesh file (expected .obj, .stl, .ply, .glb or .gltf)",
-        args.mesh.display()
+        vg_env::ObjectConfig::is_mesh_path(&path),
+        "{path}: not a mesh file (expected .obj, .stl, .ply, .glb or .gltf)"
     );
+    let mut env = vg_train::RunConfig::default().env;
+    env.object.use_mesh(&args.mesh);
+    args.options.apply(&mut env.object)?;
     let settings = env.object.mesh.clone().expect("a mesh object");
+    // the one read of the file: its time is the report's (a cached decomposition is quick)
     let t = Instant::now();
     let m = vg_mesh::ObjectMesh::load(&settings)?;
     let r = Report {
@@ -139,7 +140,7 @@ pub fn run(args: &ObjectArgs) -> Result<()> {
         let reference = vg_train::Reference::bundled()?;
         let mut genv =
             vg_env::GraspEnv::new(env, vg_train::hand_spec("normal")?, &reference.motion)?;
-        genv.set_object(kind, 1.0)?;
+        genv.set_object(ObjectKind::Mesh, 1.0)?;
         genv.reset(Some(0));
         let scene = genv.scene_state().expect("a scene after reset");
         let opts = RenderOptions {
