@@ -155,6 +155,13 @@ fn bench_physics_json() {
     assert_eq!(v["solver"], serde_json::json!([4, 4]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.006).abs() < 1e-12);
     assert!((v["soft_ccd_prediction"].as_f64().unwrap() - 0.03).abs() < 1e-12);
+    assert_eq!(v["friction_in_bias_pass"], true);
+    let a = &v["accuracy"];
+    assert!(
+        a["sphere_drift_mm"].is_null(),
+        "no held sphere in the random scene: {a}"
+    );
+    assert!(a["max_penetration_mm"].as_f64().unwrap() >= 0.0, "{a}");
     let limit = v["max_limit_violation_deg"].as_f64().unwrap();
     assert!((0.0..90.0).contains(&limit), "limit violation {limit}");
     let sim = v["sim_seconds_per_second"].as_f64().unwrap();
@@ -183,6 +190,8 @@ fn bench_physics_json() {
             "0.002",
             "--soft-ccd-prediction",
             "0",
+            "--friction-in-bias-pass",
+            "false",
             "--json",
         ],
     );
@@ -192,6 +201,7 @@ fn bench_physics_json() {
     assert_eq!(v["solver"], serde_json::json!([2, 2]));
     assert!((v["prediction_distance"].as_f64().unwrap() - 0.002).abs() < 1e-12);
     assert_eq!(v["soft_ccd_prediction"].as_f64(), Some(0.0));
+    assert_eq!(v["friction_in_bias_pass"], false);
     // bad values are refused, naming the option
     for (arg, name) in [
         ("--dt=0.05", "--dt"),
@@ -221,7 +231,10 @@ fn bench_physics_alternates_with_one_mujoco_process() {
              def load(integrator=None): return _Model()\n\
              def make_scenario(m, name):\n    {scenario_check}\n    return None, None\n\
              def run_rollout(m, state, ctrls, seconds, n, nthread=1):\n    time.sleep(seconds); return 1000.0\n\
-             def run_single(m, state, ctrls, seconds):\n    time.sleep(seconds); return 500.0\n"
+             def run_single(m, state, ctrls, seconds):\n    time.sleep(seconds); return 500.0\n\
+             def accuracy(m, scenario, state, ctrls, sim_seconds):\n    \
+             return dict(max_penetration_mm=1.5, mean_penetration_mm=0.5, max_limit_violation_deg=0.25, \
+             sphere_drift_mm=sim_seconds, mean_tips_in_contact=4.5)\n"
         )
     };
     std::fs::write(
@@ -268,6 +281,20 @@ fn bench_physics_alternates_with_one_mujoco_process() {
     assert!(pairs.windows(2).all(|w| w[0] <= w[1]), "sorted: {pairs:?}");
     let ratio = mj["ratio"].as_f64().unwrap();
     assert_eq!(ratio, pairs[1], "the median pair");
+    // both engines' accuracy over the same simulated time, side by side
+    let (a, b) = (&v["accuracy"], &mj["accuracy"]);
+    assert_eq!(b["sphere_drift_mm"].as_f64(), Some(30.0), "{b}");
+    assert_eq!(b["max_limit_violation_deg"].as_f64(), Some(0.25), "{b}");
+    let drift = a["sphere_drift_mm"].as_f64().unwrap();
+    assert!(
+        (0.0..10.0).contains(&drift),
+        "our closed grasp's drift {drift} mm"
+    );
+    let tips = a["mean_tips_in_contact"].as_f64().unwrap();
+    assert!(
+        tips > 4.0,
+        "our closed grasp keeps its tips on the sphere: {tips}"
+    );
     let ours = v["physics_steps_per_second"].as_f64().unwrap();
     assert!(
         (ratio - ours / 30.0 / 10.0).abs() < 1e-9 * ratio,
@@ -785,13 +812,13 @@ fn select_policy_applies_the_documented_rule() {
         let (b, t) = (holds(&text, "bundled"), holds(&text, "tiny"));
         let (bg, tg) = (grasp(&text, "bundled"), grasp(&text, "tiny"));
         // docs/results.md, "Which seed": under the 2 s, 5 mm hold at the training solver the
-        // bundled policy holds in none (0, 0, 0, 0, 0, 0%) and grasps in 95% of the episodes; a
-        // hold may flip on another CPU's rounding, as in
+        // bundled policy holds 61.7% on average (90, 100, 70, 60, 40, 10%) and grasps in 96.7%
+        // of the episodes; a hold may flip on another CPU's rounding, as in
         // the_bundled_policy_reproduces_docs_results
-        for (g, w) in b.iter().zip([0.0; 7]) {
+        for (g, w) in b.iter().zip([61.7, 90.0, 100.0, 70.0, 60.0, 40.0, 10.0]) {
             assert!((g - w).abs() <= 10.0, "bundled holds {b:?}");
         }
-        assert!((bg - 95.0).abs() <= 10.0, "bundled grasp rate {bg}");
+        assert!((bg - 96.7).abs() <= 10.0, "bundled grasp rate {bg}");
         // the rule: the higher mean hold, then the higher grasp rate; under the strict hold an
         // untrained run (the feedforward and noise) can out-hold the bundled policy, and then it
         // is the one chosen: what the rule says, whatever the order

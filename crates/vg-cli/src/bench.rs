@@ -87,6 +87,10 @@ pub struct PhysicsArgs {
     /// hand's, 0.03).
     #[arg(long)]
     pub soft_ccd_prediction: Option<f64>,
+    /// Solve friction in every PGS sweep (true) or only in the stabilisation sweep, rapier's
+    /// default (false). Default: the hand's, true.
+    #[arg(long)]
+    pub friction_in_bias_pass: Option<bool>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -117,6 +121,9 @@ impl PhysicsArgs {
         if let Some(d) = self.soft_ccd_prediction {
             config.soft_ccd_prediction = d;
         }
+        if let Some(f) = self.friction_in_bias_pass {
+            config.friction_in_bias_pass = f;
+        }
         // the hand's own checks, named by the option (its fields are the options' names)
         config.validate().map_err(|e| match e {
             vg_hand::HandError::InvalidSpec { field, reason } => {
@@ -144,7 +151,30 @@ pub struct MujocoReport {
     ratio: f64,
     /// That ratio for each pair (ours, then MuJoCo right after it), sorted.
     pair_ratios: Vec<f64>,
+    /// MuJoCo's accuracy on the same scene over the same simulated time as ours.
+    accuracy: Accuracy,
 }
+
+/// Accuracy of one engine on the anchor scene over [`ACCURACY_SECONDS`] of simulated time,
+/// measured once a control period the same way on both sides (`accuracy` in
+/// `python/mujoco_slices.py` is MuJoCo's): untimed, so that it costs the rates nothing.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct Accuracy {
+    /// Deepest fingertip-ball penetration into the sphere (centre distance less both radii), mm.
+    max_penetration_mm: f64,
+    /// The deepest tip's penetration, averaged over the control periods, mm.
+    mean_penetration_mm: f64,
+    /// The most any hinge went past its range, degrees.
+    max_limit_violation_deg: f64,
+    /// `closed` only: how far the sphere moved from where the closed grasp started, mm.
+    sphere_drift_mm: Option<f64>,
+    /// Fingertip balls within 1 mm of the sphere, averaged over the control periods.
+    mean_tips_in_contact: f64,
+}
+
+/// Simulated time of each engine's accuracy run, s: 300 control periods, ten of the anchor's
+/// 3 s episodes.
+pub const ACCURACY_SECONDS: f64 = 30.0;
 
 /// The `--json` output.
 #[derive(Debug, Serialize)]
@@ -157,6 +187,8 @@ pub struct PhysicsReport {
     prediction_distance: f64,
     /// Soft-CCD prediction distance of the finger links, m (0: off).
     soft_ccd_prediction: f64,
+    /// Friction solved in every PGS sweep.
+    friction_in_bias_pass: bool,
     physics_steps_per_second: f64,
     sim_seconds_per_second: f64,
     pool_steps_per_second: std::collections::BTreeMap<String, f64>,
@@ -170,6 +202,8 @@ pub struct PhysicsReport {
     /// `closed` only: the most the held sphere moved over one measurement, mm (a grasp that
     /// holds stays within a few mm).
     sphere_drift_mm: Option<f64>,
+    /// Ours over [`ACCURACY_SECONDS`] of simulated time, for the side-by-side comparison.
+    accuracy: Accuracy,
     mujoco: Option<MujocoReport>,
 }
 
@@ -195,6 +229,20 @@ struct PhysicsRun {
     sphere_drift: Option<f64>,
 }
 
+/// The anchor scene a measurement starts from: the closed grasp, or the open hand.
+fn start_scene(scenario: Scenario, config: &SimConfig) -> Result<AnchorScene> {
+    Ok(match scenario {
+        Scenario::Closed => AnchorScene::closed(config.clone())?,
+        Scenario::Open | Scenario::Random => AnchorScene::new(config.clone())?,
+    })
+}
+
+/// Whether the random scenario restarts before control period `k` (every anchor episode; the
+/// closed scene runs on).
+fn episode_ends(scenario: Scenario, k: usize) -> bool {
+    scenario == Scenario::Random && k > 0 && k.is_multiple_of(anchor::EPISODE_CONTROL_STEPS)
+}
+
 /// Physics steps/s of the anchor scene on this thread for `seconds`.
 fn physics_rate(
     scenario: Scenario,
@@ -202,21 +250,14 @@ fn physics_rate(
     seconds: f64,
     rng: &mut Rng,
 ) -> Result<PhysicsRun> {
-    let start_scene = || match scenario {
-        Scenario::Closed => AnchorScene::closed(config.clone()),
-        Scenario::Open | Scenario::Random => AnchorScene::new(config.clone()),
-    };
-    let mut scene = start_scene()?;
+    let mut scene = start_scene(scenario, config)?;
     let start_center = scene.sphere_center();
     let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
     let mut limit = 0.0f64;
     let mut spent = 0.0;
     while spent < seconds {
-        if scenario == Scenario::Random
-            && control > 0
-            && control.is_multiple_of(anchor::EPISODE_CONTROL_STEPS)
-        {
-            scene = start_scene()?; // untimed, as the anchor's mj_setState
+        if episode_ends(scenario, control) {
+            scene = start_scene(scenario, config)?; // untimed, as the anchor's mj_setState
         }
         let t = targets(scenario, rng);
         let start = Instant::now();
@@ -240,6 +281,44 @@ fn physics_rate(
         max_limit_violation: limit,
         sphere_drift: (scenario == Scenario::Closed)
             .then(|| (scene.sphere_center() - start_center).norm()),
+    })
+}
+
+/// Our accuracy on the anchor scene over `sim_seconds` of simulated time: the closed scene runs
+/// on from the closed grasp, the random one restarts every episode, as in [`physics_rate`].
+fn accuracy(
+    scenario: Scenario,
+    config: &SimConfig,
+    sim_seconds: f64,
+    rng: &mut Rng,
+) -> Result<Accuracy> {
+    let mut scene = start_scene(scenario, config)?;
+    let start_center = scene.sphere_center();
+    let periods = ((sim_seconds / anchor::CONTROL_PERIOD).round() as usize).max(1);
+    let (mut pen_max, mut pen_sum, mut tips, mut limit) = (0.0f64, 0.0, 0usize, 0.0f64);
+    for k in 0..periods {
+        if episode_ends(scenario, k) {
+            scene = start_scene(scenario, config)?;
+        }
+        scene.control_step(&targets(scenario, rng));
+        let deepest = scene.max_tip_penetration();
+        pen_max = pen_max.max(deepest);
+        pen_sum += deepest;
+        tips += scene.tips_in_contact();
+        let sim = scene.sim();
+        limit = limit.max(sim.hand().limit_violation(&sim.joint_angles()));
+    }
+    anyhow::ensure!(
+        scene.sim().is_finite(),
+        "the {scenario:?} scene blew up (non-finite state)"
+    );
+    Ok(Accuracy {
+        max_penetration_mm: 1e3 * pen_max,
+        mean_penetration_mm: 1e3 * pen_sum / periods as f64,
+        max_limit_violation_deg: limit.to_degrees(),
+        sphere_drift_mm: (scenario == Scenario::Closed)
+            .then(|| 1e3 * (scene.sphere_center() - start_center).norm()),
+        mean_tips_in_contact: tips as f64 / periods as f64,
     })
 }
 
@@ -327,6 +406,16 @@ impl MujocoSide {
             .as_f64()
             .with_context(|| format!("MuJoCo process: no steps_per_second in {v}"))
     }
+
+    /// MuJoCo's [`Accuracy`] over `sim_seconds` of simulated time (untimed).
+    fn accuracy(&mut self, sim_seconds: f64) -> Result<Accuracy> {
+        use std::io::Write as _;
+        writeln!(self.stdin, "accuracy {sim_seconds}")?;
+        self.stdin.flush()?;
+        let v = self.reply()?;
+        serde_json::from_value(v.clone())
+            .with_context(|| format!("MuJoCo process: not the accuracy figures: {v}"))
+    }
 }
 
 impl Drop for MujocoSide {
@@ -376,6 +465,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     let mujoco = match mj.as_mut() {
         Some(side) => {
             let single = side.rate("single", args.seconds)?;
+            let accuracy = side.accuracy(ACCURACY_SECONDS)?;
             let rollout = median(&mut mj_rollout);
             let ratio = median(&mut ratios);
             Some(MujocoReport {
@@ -385,6 +475,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
                 sim_seconds_per_second: rollout * side.dt,
                 ratio,
                 pair_ratios: ratios,
+                accuracy,
             })
         }
         None => None,
@@ -399,6 +490,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
     cfg.pgs_iterations = config.pgs_iterations;
     cfg.prediction_distance = config.prediction_distance;
     cfg.soft_ccd_prediction = config.soft_ccd_prediction;
+    cfg.friction_in_bias_pass = config.friction_in_bias_pass;
     let reference = keyframed(GraspKind::Sphere, 30.0, 3.0);
     let spec = HandSpec::default();
     let pool_scenario = match args.scenario {
@@ -433,6 +525,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         solver: [config.solver_iterations, config.pgs_iterations],
         prediction_distance: config.prediction_distance,
         soft_ccd_prediction: config.soft_ccd_prediction,
+        friction_in_bias_pass: config.friction_in_bias_pass,
         physics_steps_per_second: physics,
         sim_seconds_per_second: physics * dt,
         pool_scaling: pool_rates["2"] / pool_rates["1"],
@@ -441,6 +534,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         max_penetration_mm: 1e3 * pen,
         max_limit_violation_deg: limit.to_degrees(),
         sphere_drift_mm: drift.map(|d| 1e3 * d),
+        accuracy: accuracy(args.scenario, &config, ACCURACY_SECONDS, &mut rng)?,
         mujoco,
     };
     #[allow(clippy::print_stdout)]
@@ -480,6 +574,10 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
                 }
             );
         }
+        print_accuracy(
+            &report.accuracy,
+            report.mujoco.as_ref().map(|m| &m.accuracy),
+        );
         for (t, r) in &report.pool_steps_per_second {
             println!(
                 "pool steps/s        {:.0} ({} envs, {t} thread{})",
@@ -491,6 +589,35 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         println!("pool 2 / 1 threads  {:.2}x", report.pool_scaling);
     }
     Ok(())
+}
+
+/// The accuracy figures of both engines side by side (ours alone without `--mujoco`).
+#[allow(clippy::print_stdout)]
+fn print_accuracy(ours: &Accuracy, mujoco: Option<&Accuracy>) {
+    println!(
+        "accuracy            over {ACCURACY_SECONDS} s of simulated time, untimed{}",
+        if mujoco.is_some() {
+            ": ours | MuJoCo, same scene"
+        } else {
+            ""
+        }
+    );
+    let row = |name: &str, f: &dyn Fn(&Accuracy) -> Option<f64>, unit: &str| {
+        let Some(a) = f(ours) else { return };
+        match mujoco.and_then(f) {
+            Some(b) => println!("  {name:<26} {a:>7.2} | {b:>7.2} {unit}"),
+            None => println!("  {name:<26} {a:>7.2} {unit}"),
+        }
+    };
+    row("max penetration", &|a| Some(a.max_penetration_mm), "mm");
+    row("mean penetration", &|a| Some(a.mean_penetration_mm), "mm");
+    row(
+        "joint-limit overshoot",
+        &|a| Some(a.max_limit_violation_deg),
+        "°",
+    );
+    row("sphere drift", &|a| a.sphere_drift_mm, "mm");
+    row("tips in contact", &|a| Some(a.mean_tips_in_contact), "");
 }
 
 /// Arguments of `vgrasp bench train`.

@@ -248,6 +248,10 @@ pub struct EnvConfig {
     /// Natural frequency of contacts with fixed bodies (the object on its support during an
     /// episode, the palm), Hz. Default: [`SimConfig`]'s (60).
     pub static_contact_frequency: f64,
+    /// Solve friction in every PGS sweep of a substep, not only in the stabilisation sweep
+    /// after them. Default: [`SimConfig`]'s (true; with it off a held object slid out of the
+    /// grip under its own weight).
+    pub friction_in_bias_pass: bool,
     /// Solver iterations and PGS sweeps during the hold test ([`GraspEnv::hold_test`]), when
     /// they are to differ from the training settings. Default: unset, the hold is measured at
     /// `solver-iterations` and `pgs-iterations`, the settings the policy was trained with.
@@ -308,6 +312,7 @@ impl Default for EnvConfig {
             allowed_penetration: 0.0005,
             contact_frequency: SimConfig::default().contact_frequency,
             static_contact_frequency: SimConfig::default().static_contact_frequency,
+            friction_in_bias_pass: SimConfig::default().friction_in_bias_pass,
             hold_solver: None,
             hold_grip: HoldGrip::KeepControl,
             hold_phase: 0.0,
@@ -448,6 +453,7 @@ impl EnvConfig {
             soft_ccd_prediction: self.soft_ccd_prediction,
             contact_frequency: self.contact_frequency,
             static_contact_frequency: self.static_contact_frequency,
+            friction_in_bias_pass: self.friction_in_bias_pass,
             ..SimConfig::default()
         }
     }

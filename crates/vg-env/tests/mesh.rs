@@ -64,7 +64,7 @@ fn a_mesh_sphere_behaves_as_the_primitive() {
         ..EnvConfig::default()
     };
     cfg.object.position_noise = 0.005;
-    let primitive = play(cfg.clone(), ObjectKind::Sphere, 0.75, 6);
+    let primitive = play(cfg.clone(), ObjectKind::Sphere, 0.75, 10);
     cfg.object.use_mesh(&file);
     // the primitive's 0.1 kg
     let volume = std::f64::consts::PI * d.powi(3) / 6.0;

@@ -139,6 +139,16 @@ pub struct SimConfig {
     /// solver iterations and 240 Hz moving contacts, the hold test succeeded in 10 of 10
     /// episodes at 60 Hz and in 1-2 of 10 at 120 and 480 Hz.
     pub static_contact_frequency: f64,
+    /// Solve friction in every PGS sweep of a substep, with the contacts' normal impulses
+    /// (rapier's `friction_in_bias_pass`), instead of only in the one stabilisation sweep after
+    /// them (rapier's default, kept for tall stacks). Default `true`: with friction swept once a
+    /// substep, a held object slid out of the grip under its own weight. The bundled policy's
+    /// episodes (sphere λ 0.75, 5 mm placement noise, seeds 1000-1009) held 0 of 10 in the 2 s
+    /// hold test with it off (the sphere sagging 10-20 mm relative to the palm) and 7 of 10 with
+    /// it on (median 1.8 mm); on the closed anchor grasp the sphere drifted 3.2-4.2 mm with it off
+    /// and 0.6-0.9 mm with it on, the largest joint-limit overshoot went from 2.0-2.5° to 1.2°,
+    /// and a physics step cost 13-15% more (8.1-8.5k against 9.3-9.7k steps/s, three alternating pairs).
+    pub friction_in_bias_pass: bool,
 }
 
 impl Default for SimConfig {
@@ -152,6 +162,7 @@ impl Default for SimConfig {
             gravity: [0.0, 0.0, -9.81],
             contact_frequency: 240.0,
             static_contact_frequency: 60.0,
+            friction_in_bias_pass: true,
         }
     }
 }
@@ -227,6 +238,7 @@ impl SimConfig {
         p.normalized_prediction_distance = self.prediction_distance as f32;
         p.contact_softness.natural_frequency = self.contact_frequency as f32;
         p.static_contact_softness.natural_frequency = self.static_contact_frequency as f32;
+        p.friction_in_bias_pass = self.friction_in_bias_pass;
     }
 }
 
