@@ -7,6 +7,7 @@
 //! model, scenario and timed loops through `python/mujoco_slices.py` (embedded), one process
 //! for the whole run, alternating its measurements with ours.
 
+use nalgebra::Point3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -243,6 +244,55 @@ fn episode_ends(scenario: Scenario, k: usize) -> bool {
     scenario == Scenario::Random && k > 0 && k.is_multiple_of(anchor::EPISODE_CONTROL_STEPS)
 }
 
+/// What the timed loop and the accuracy loop both keep of a run on the anchor scene, once a
+/// control period.
+#[derive(Debug, Default)]
+struct PeriodStats {
+    /// Control periods recorded.
+    periods: usize,
+    /// Fingertip balls touching the sphere, summed over the periods.
+    tips: usize,
+    /// Deepest tip penetration, m.
+    pen_max: f64,
+    /// The deepest tip's penetration summed over the periods, m.
+    pen_sum: f64,
+    /// The most any joint went past its limit, radians.
+    limit: f64,
+}
+
+impl PeriodStats {
+    /// Records the scene after a control period.
+    fn record(&mut self, scene: &AnchorScene) {
+        self.periods += 1;
+        self.tips += scene.tips_in_contact();
+        let deepest = scene.max_tip_penetration();
+        self.pen_max = self.pen_max.max(deepest);
+        self.pen_sum += deepest;
+        let sim = scene.sim();
+        self.limit = self
+            .limit
+            .max(sim.hand().limit_violation(&sim.joint_angles()));
+    }
+
+    fn mean_tips(&self) -> f64 {
+        self.tips as f64 / self.periods.max(1) as f64
+    }
+}
+
+/// Ends a run on the anchor scene: an error if it blew up, else (`closed` only) how far the
+/// sphere moved from `start_center`, m.
+fn finish(
+    scenario: Scenario,
+    scene: &AnchorScene,
+    start_center: Point3<f64>,
+) -> Result<Option<f64>> {
+    anyhow::ensure!(
+        scene.sim().is_finite(),
+        "the {scenario:?} scene blew up (non-finite state)"
+    );
+    Ok((scenario == Scenario::Closed).then(|| (scene.sphere_center() - start_center).norm()))
+}
+
 /// Physics steps/s of the anchor scene on this thread for `seconds`.
 fn physics_rate(
     scenario: Scenario,
@@ -252,11 +302,9 @@ fn physics_rate(
 ) -> Result<PhysicsRun> {
     let mut scene = start_scene(scenario, config)?;
     let start_center = scene.sphere_center();
-    let (mut steps, mut control, mut tips, mut pen) = (0u64, 0usize, 0usize, 0.0f64);
-    let mut limit = 0.0f64;
-    let mut spent = 0.0;
+    let (mut steps, mut spent, mut stats) = (0u64, 0.0, PeriodStats::default());
     while spent < seconds {
-        if episode_ends(scenario, control) {
+        if episode_ends(scenario, stats.periods) {
             scene = start_scene(scenario, config)?; // untimed, as the anchor's mj_setState
         }
         let t = targets(scenario, rng);
@@ -264,61 +312,40 @@ fn physics_rate(
         scene.control_step(&t);
         spent += start.elapsed().as_secs_f64();
         steps += scene.substeps() as u64;
-        control += 1;
-        tips += scene.tips_in_contact();
-        pen = pen.max(scene.max_tip_penetration());
-        let sim = scene.sim();
-        limit = limit.max(sim.hand().limit_violation(&sim.joint_angles()));
+        stats.record(&scene);
     }
-    anyhow::ensure!(
-        scene.sim().is_finite(),
-        "the {scenario:?} scene blew up (non-finite state)"
-    );
     Ok(PhysicsRun {
         steps_per_second: steps as f64 / spent,
-        tips: tips as f64 / control.max(1) as f64,
-        max_penetration: pen,
-        max_limit_violation: limit,
-        sphere_drift: (scenario == Scenario::Closed)
-            .then(|| (scene.sphere_center() - start_center).norm()),
+        tips: stats.mean_tips(),
+        max_penetration: stats.pen_max,
+        max_limit_violation: stats.limit,
+        sphere_drift: finish(scenario, &scene, start_center)?,
     })
 }
 
 /// Our accuracy on the anchor scene over `sim_seconds` of simulated time: the closed scene runs
-/// on from the closed grasp, the random one restarts every episode, as in [`physics_rate`].
-fn accuracy(
-    scenario: Scenario,
-    config: &SimConfig,
-    sim_seconds: f64,
-    rng: &mut Rng,
-) -> Result<Accuracy> {
+/// on from the closed grasp, the random one restarts every episode, as in [`physics_rate`]. Its
+/// controls come from a seed of their own, so the figures repeat from run to run whatever the
+/// timed loops drew before it.
+fn accuracy(scenario: Scenario, config: &SimConfig, sim_seconds: f64) -> Result<Accuracy> {
+    let rng = &mut Rng::seed_from_u64(0);
     let mut scene = start_scene(scenario, config)?;
     let start_center = scene.sphere_center();
     let periods = ((sim_seconds / anchor::CONTROL_PERIOD).round() as usize).max(1);
-    let (mut pen_max, mut pen_sum, mut tips, mut limit) = (0.0f64, 0.0, 0usize, 0.0f64);
-    for k in 0..periods {
-        if episode_ends(scenario, k) {
+    let mut stats = PeriodStats::default();
+    while stats.periods < periods {
+        if episode_ends(scenario, stats.periods) {
             scene = start_scene(scenario, config)?;
         }
         scene.control_step(&targets(scenario, rng));
-        let deepest = scene.max_tip_penetration();
-        pen_max = pen_max.max(deepest);
-        pen_sum += deepest;
-        tips += scene.tips_in_contact();
-        let sim = scene.sim();
-        limit = limit.max(sim.hand().limit_violation(&sim.joint_angles()));
+        stats.record(&scene);
     }
-    anyhow::ensure!(
-        scene.sim().is_finite(),
-        "the {scenario:?} scene blew up (non-finite state)"
-    );
     Ok(Accuracy {
-        max_penetration_mm: 1e3 * pen_max,
-        mean_penetration_mm: 1e3 * pen_sum / periods as f64,
-        max_limit_violation_deg: limit.to_degrees(),
-        sphere_drift_mm: (scenario == Scenario::Closed)
-            .then(|| 1e3 * (scene.sphere_center() - start_center).norm()),
-        mean_tips_in_contact: tips as f64 / periods as f64,
+        max_penetration_mm: 1e3 * stats.pen_max,
+        mean_penetration_mm: 1e3 * stats.pen_sum / periods as f64,
+        max_limit_violation_deg: stats.limit.to_degrees(),
+        sphere_drift_mm: finish(scenario, &scene, start_center)?.map(|d| 1e3 * d),
+        mean_tips_in_contact: stats.mean_tips(),
     })
 }
 
@@ -375,6 +402,14 @@ impl MujocoSide {
         Ok(side)
     }
 
+    /// Sends one request line and reads the process's one-line JSON reply.
+    fn ask(&mut self, request: &str) -> Result<serde_json::Value> {
+        use std::io::Write as _;
+        writeln!(self.stdin, "{request}")?;
+        self.stdin.flush()?;
+        self.reply()
+    }
+
     /// One line from the process as JSON; its stderr in the error when it ended instead.
     fn reply(&mut self) -> Result<serde_json::Value> {
         use std::io::{BufRead as _, Read as _};
@@ -398,10 +433,7 @@ impl MujocoSide {
     /// MuJoCo's physics steps/s over `seconds` of `mode` (`rollout`: `mujoco.rollout`, a C loop
     /// on one core; `single`: a Python loop over one MjData).
     fn rate(&mut self, mode: &str, seconds: f64) -> Result<f64> {
-        use std::io::Write as _;
-        writeln!(self.stdin, "{mode} {seconds}")?;
-        self.stdin.flush()?;
-        let v = self.reply()?;
+        let v = self.ask(&format!("{mode} {seconds}"))?;
         v["steps_per_second"]
             .as_f64()
             .with_context(|| format!("MuJoCo process: no steps_per_second in {v}"))
@@ -409,10 +441,7 @@ impl MujocoSide {
 
     /// MuJoCo's [`Accuracy`] over `sim_seconds` of simulated time (untimed).
     fn accuracy(&mut self, sim_seconds: f64) -> Result<Accuracy> {
-        use std::io::Write as _;
-        writeln!(self.stdin, "accuracy {sim_seconds}")?;
-        self.stdin.flush()?;
-        let v = self.reply()?;
+        let v = self.ask(&format!("accuracy {sim_seconds}"))?;
         serde_json::from_value(v.clone())
             .with_context(|| format!("MuJoCo process: not the accuracy figures: {v}"))
     }
@@ -534,7 +563,7 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         max_penetration_mm: 1e3 * pen,
         max_limit_violation_deg: limit.to_degrees(),
         sphere_drift_mm: drift.map(|d| 1e3 * d),
-        accuracy: accuracy(args.scenario, &config, ACCURACY_SECONDS, &mut rng)?,
+        accuracy: accuracy(args.scenario, &config, ACCURACY_SECONDS)?,
         mujoco,
     };
     #[allow(clippy::print_stdout)]
