@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::{fails, json, ok, root, shared};
+use crate::{fails, json, ok, ok_json, root, shared};
 
 fn frames(v: &serde_json::Value) -> Vec<Vec<f64>> {
     serde_json::from_value(v["frames"].clone()).unwrap()
@@ -1285,4 +1285,118 @@ fn the_recorded_object_is_placed_where_the_hand_held_it() {
             );
         }
     }
+}
+
+/// `vgrasp adapt` binds each ManipNet take's closure to the model hand: the recorded fingertips
+/// miss the training sphere (λ 0.75, where the environment places it) by centimetres, the
+/// adapted ones press on it; the start of the motion stays the recording's, the file says what it
+/// was made from, and on the mug the no-learning baseline now closes all five tips on the sphere
+/// where on the recorded motion it never does.
+#[test]
+fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
+    for (take, object) in [("cube_med2", "cube_med"), ("mug1", "mug1")] {
+        let Some(hand) = shared(&format!("manipnet/{take}/rightHand.bvh")) else {
+            return;
+        };
+        let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        ok(
+            d,
+            &[
+                "reconstruct",
+                hand.to_str().unwrap(),
+                "--object-track",
+                track.to_str().unwrap(),
+                "--grasp",
+                "auto",
+                "-o",
+                "g.json",
+            ],
+        );
+        let report = ok_json(d, &["adapt", "g.json", "-o", "a.json", "--json"]);
+        let gaps = |k: &str| -> Vec<f64> {
+            report[k]["tip_gaps_mm"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        };
+        let (before, after) = (gaps("before"), gaps("after"));
+        let worst = before.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        assert!(worst > 20.0, "{take}: recorded tip gaps {before:?} mm");
+        // every tip presses on the surface (2 mm in by default), none deeper than 5 mm
+        assert!(
+            after.iter().all(|g| (-5.0..=0.5).contains(g)),
+            "{take}: adapted tip gaps {after:?} mm"
+        );
+        let deepest = report["after"]["deepest_link_mm"].as_f64().unwrap();
+        assert!(deepest < 2.0, "{take}: a phalanx {deepest} mm deep");
+        let (g, a) = (json(&d.join("g.json")), json(&d.join("a.json")));
+        assert_eq!(a["stage"], "adapted");
+        assert_eq!(a["frames"][0], g["frames"][0], "{take}: the start moved");
+        assert_eq!(
+            a["frames"].as_array().unwrap().len(),
+            g["frames"].as_array().unwrap().len()
+        );
+        let sha = vg_train::util::sha256_file(&d.join("g.json")).unwrap();
+        assert_eq!(a["provenance"]["adapted"]["from_sha256"], sha.as_str());
+        assert_eq!(a["provenance"]["input"], g["provenance"]["input"]);
+        if take == "mug1" {
+            let grasp = |reference: &str| {
+                ok_json(
+                    d,
+                    &[
+                        "eval",
+                        "--baseline",
+                        "--reference",
+                        reference,
+                        "--lambda",
+                        "0.75",
+                        "--jitter",
+                        "0",
+                        "--episodes",
+                        "1",
+                        "--json",
+                    ],
+                )["grasp_rate"]
+                    .as_f64()
+                    .unwrap()
+            };
+            assert_eq!(
+                grasp("g.json"),
+                0.0,
+                "the recorded mug grasp closed on the sphere"
+            );
+            assert_eq!(
+                grasp("a.json"),
+                1.0,
+                "the adapted mug grasp did not close on it"
+            );
+        }
+    }
+}
+
+/// `vgrasp adapt` refuses a missing file and a bad size, naming them, and writes nothing.
+#[test]
+fn adapt_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let err = fails(d, &["adapt", "none.json", "-o", "a.json"]);
+    assert!(err.contains("none.json"), "{err}");
+    let bundled = root().join("assets/reference/sphere.json");
+    let err = fails(
+        d,
+        &[
+            "adapt",
+            bundled.to_str().unwrap(),
+            "-o",
+            "a.json",
+            "--lambda",
+            "0",
+        ],
+    );
+    assert!(err.contains("--lambda"), "{err}");
+    assert!(!d.join("a.json").exists());
 }

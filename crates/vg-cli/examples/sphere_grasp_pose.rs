@@ -4,8 +4,8 @@
 //! `cargo run --release -p vg-cli --example sphere_grasp_pose [RADIUS [W-CENTROID [W-KEEP]]]`
 //! solves the closed pose; `... sphere_grasp_pose pre-grasp [OFFSET]` the pre-grasp pose.
 //!
-//! **Closed pose.**
-//! CMA-ES (`vg_cmaes`) over the 20 joint angles (inside the Table-1 limits less 2°) and the
+//! **Closed pose.** `vg_train::adapt::cage_sphere` (with no squeeze), the solve that also adapts
+//! recorded references (`vgrasp adapt`): CMA-ES (`vg_cmaes`) over the 20 joint angles (inside the Table-1 limits less 2°) and the
 //! sphere's centre, on the default hand's kinematic model, minimising in millimetres:
 //! the squared gap of each fingertip ball to the sphere's surface (radius `RADIUS`, default
 //! 0.03 m, the λ = 0.75 sphere); `W-CENTROID` (default 1) times the squared distance of the
@@ -30,7 +30,8 @@
 use nalgebra::Point3;
 use vg_cmaes::{Bound, CmaesConfig, minimize};
 use vg_filter::synth::GraspKind;
-use vg_hand::{FINGERS, HandSpec, Kinematics, kinematics::HandPose};
+use vg_hand::{HandSpec, Kinematics};
+use vg_train::adapt::{CageWeights, cage_sphere, link_depths_mm};
 
 /// The sphere keyframe before it was solved for, degrees: the starting point and the
 /// regularisation's anchor.
@@ -42,43 +43,11 @@ const PREVIOUS: [f64; 20] = [
     38.0, 15.0, 40.0, 20.0, //
 ];
 
-fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let ab = b - a;
-    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-    (p - (a + ab * t)).norm()
-}
-
-/// How deep each phalanx capsule reaches into the sphere at `c` of `radius`, mm (negative
-/// when clear of it).
-fn link_depths_mm(
-    spec: &HandSpec,
-    lengths: &[[f64; 3]; 5],
-    pose: &HandPose,
-    c: &Point3<f64>,
-    radius: f64,
-) -> [f64; 15] {
-    std::array::from_fn(|l| {
-        let (f, k) = (l / 3, l % 3);
-        let r = spec.finger(FINGERS[f]).radii[k];
-        // the distal capsule short of the tip ball
-        let end = if k == 2 {
-            0.6 * lengths[f][k]
-        } else {
-            lengths[f][k]
-        };
-        let link = pose.links[l];
-        let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
-        (radius + r - segment_distance(c, &a, &b)) * 1e3
-    })
-}
-
-fn cmaes_config(spec: &HandSpec, extra: (&[f64], &[f64])) -> CmaesConfig {
+fn cmaes_config(spec: &HandSpec) -> CmaesConfig {
     let limits = spec.joint_limits_rad();
     let margin = 2f64.to_radians();
-    let mut lower: Vec<f64> = limits.iter().map(|l| l[0] + margin).collect();
-    let mut upper: Vec<f64> = limits.iter().map(|l| l[1] - margin).collect();
-    lower.extend(extra.0);
-    upper.extend(extra.1);
+    let lower: Vec<f64> = limits.iter().map(|l| l[0] + margin).collect();
+    let upper: Vec<f64> = limits.iter().map(|l| l[1] - margin).collect();
     CmaesConfig {
         sigma: 0.1,
         seed: 1,
@@ -101,7 +70,6 @@ fn print_angles(x: &[f64]) {
 fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
     let spec = HandSpec::default();
     let kin = Kinematics::new(&spec)?;
-    let lengths = *kin.lengths();
     let closed_deg = GraspKind::Sphere.closed_pose();
     let closed_rad = closed_deg.map(f64::to_radians);
     let closed = kin.forward(&closed_rad);
@@ -120,7 +88,7 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
             .fingertips
             .map(|t| (t - c).norm() - radius - spec.tip_radius);
         let misses: [f64; 5] = std::array::from_fn(|i| (gaps[i] - offset) * 1e3);
-        let depths = link_depths_mm(&spec, &lengths, &pose, &c, radius);
+        let depths = link_depths_mm(&spec, &kin, &pose, &c, radius);
         let deepest = depths.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut cost = misses.iter().map(|m| m * m).sum::<f64>();
         cost += depths
@@ -141,11 +109,7 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
         }
         (cost, misses, deepest, worst_centroid)
     };
-    let best = minimize(
-        |x| residuals(x).0,
-        &closed_rad,
-        &cmaes_config(&spec, (&[], &[])),
-    )?;
+    let best = minimize(|x| residuals(x).0, &closed_rad, &cmaes_config(&spec))?;
     let (cost, misses, deepest, worst_centroid) = residuals(&best.x);
     print_angles(&best.x);
     let misses: Vec<String> = misses.iter().map(|m| format!("{m:.2}")).collect();
@@ -157,12 +121,6 @@ fn pre_grasp(offset: f64) -> Result<(), Box<dyn std::error::Error>> {
         misses.join(", ")
     );
     Ok(())
-}
-
-struct Residuals {
-    tip_gaps_mm: [f64; 5],
-    centroid_mm: f64,
-    deepest_link_mm: f64,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -182,53 +140,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
     };
     let (radius, w_centroid, w_keep) = (arg(1, 0.03)?, arg(2, 1.0)?, arg(3, 0.1)?);
-    let spec = HandSpec::default();
-    let kin = Kinematics::new(&spec)?;
-    let lengths = *kin.lengths();
-    let residuals = |x: &[f64]| -> (f64, Residuals) {
-        let q: [f64; 20] = std::array::from_fn(|j| x[j]);
-        let c = Point3::new(x[20], x[21], x[22]);
-        let pose = kin.forward(&q);
-        let mut cost = 0.0;
-        let tip_gaps_mm = pose
-            .fingertips
-            .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3);
-        cost += tip_gaps_mm.iter().map(|g| g * g).sum::<f64>();
-        let centroid_mm = (pose.fingertip_centroid() - c).norm() * 1e3;
-        cost += w_centroid * centroid_mm * centroid_mm;
-        let mut deepest_link_mm = f64::NEG_INFINITY;
-        for depth in link_depths_mm(&spec, &lengths, &pose, &c, radius) {
-            deepest_link_mm = deepest_link_mm.max(depth);
-            cost += 100.0 * depth.max(0.0).powi(2);
-        }
-        let palm = (spec.palm.half_extents[2] + radius + 0.002 - c.z) * 1e3;
-        cost += 100.0 * palm.max(0.0).powi(2);
-        for (qj, pj) in q.iter().zip(PREVIOUS) {
-            cost += w_keep * (qj.to_degrees() - pj).powi(2);
-        }
-        let r = Residuals {
-            tip_gaps_mm,
-            centroid_mm,
-            deepest_link_mm,
-        };
-        (cost, r)
+    let weights = CageWeights {
+        squeeze_mm: 0.0,
+        centroid: w_centroid,
+        keep: w_keep,
     };
-    let mut x0: Vec<f64> = PREVIOUS.iter().map(|d| d.to_radians()).collect();
-    x0.extend([0.0, 0.05, 0.045]);
-    let cfg = cmaes_config(&spec, (&[-0.05, -0.03, 0.0], &[0.05, 0.12, 0.12]));
-    let best = minimize(|x| residuals(x).0, &x0, &cfg)?;
-    let (cost, r) = residuals(&best.x);
-    print_angles(&best.x);
+    let best = cage_sphere(
+        &HandSpec::default(),
+        &PREVIOUS,
+        Point3::new(0.0, 0.05, 0.045),
+        radius,
+        weights,
+        1,
+        200_000,
+    )?;
+    let angles: Vec<f64> = best.angles_deg.iter().map(|d| d.to_radians()).collect();
+    print_angles(&angles);
+    let [x, y, z] = best.centre;
+    println!("centre (m, palm frame): {x:.4} {y:.4} {z:.4}");
+    let gaps: Vec<String> = best
+        .fit
+        .tip_gaps_mm
+        .iter()
+        .map(|g| format!("{g:.2}"))
+        .collect();
     println!(
-        "centre (m, palm frame): {:.4} {:.4} {:.4}",
-        best.x[20], best.x[21], best.x[22]
-    );
-    let gaps: Vec<String> = r.tip_gaps_mm.iter().map(|g| format!("{g:.2}")).collect();
-    println!(
-        "cost {cost:.2}; tip gaps (mm) {}; centroid off the centre {:.2} mm; deepest phalanx {:.2} mm",
+        "cost {:.2}; tip gaps (mm) {}; centroid off the centre {:.2} mm; deepest phalanx {:.2} mm",
+        best.cost,
         gaps.join(", "),
-        r.centroid_mm,
-        r.deepest_link_mm
+        best.fit.centroid_mm,
+        best.fit.deepest_link_mm
     );
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `vgrasp`: video of a human grasp → reference motion → physics hand.
 
+mod adapt;
 mod bench;
 mod demo;
 mod experiment;
@@ -66,6 +67,9 @@ enum Command {
     Synth(synth::SynthArgs),
     /// Video, keypoints, BVH or CSV → the reference motion (angles, filter, CMA-ES, limits).
     Reconstruct(Box<reconstruct::ReconstructArgs>),
+    /// Bind a reference motion to the physics hand: its closure reshaped to cage the training
+    /// distribution's sphere (the paper's data adaption, §6.1.2).
+    Adapt(Box<adapt::AdaptArgs>),
     /// Render an episode to a PNG (one frame) or a GIF (offscreen, wgpu; llvmpipe on a CPU).
     Render(Box<render::RenderArgs>),
     /// Export a reference motion or one policy episode as BVH or binary glTF (.glb).
@@ -184,6 +188,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(&args, !cli.quiet),
         Command::Pose(args) => run_pose(&args, !cli.quiet),
         Command::Synth(args) => synth::run(&args),
+        Command::Adapt(args) => adapt::run(&args),
         Command::Learn(args) => pipeline::run(&args, !cli.quiet),
         Command::Train(args) => learn::train(&args, !cli.quiet),
         Command::Eval(args) => learn::eval(&args),

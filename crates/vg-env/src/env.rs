@@ -611,9 +611,7 @@ impl Reference {
                     .map(|v| v.angular)
             })
             .collect();
-        let grasp = (0..k)
-            .max_by(|&a, &b| flexion(&angles[a]).total_cmp(&flexion(&angles[b])))
-            .unwrap_or(k - 1);
+        let grasp = grasp_frame(&angles);
         let grasp_centroid = poses[grasp].fingertip_centroid();
         Ok(Reference {
             angles,
@@ -631,6 +629,15 @@ impl Reference {
 
 fn flexion(a: &[f64; NUM_JOINTS]) -> f64 {
     (0..NUM_JOINTS).filter(|j| j % 4 != 1).map(|j| a[j]).sum()
+}
+
+/// A reference's grasp frame, where the environment places the object (at the fingertips'
+/// centroid of this frame): the most flexed one, by the sum of every angle but the knuckles'
+/// abduction (the last of equal ones; the last frame when there are none).
+pub fn grasp_frame(frames: &[[f64; NUM_JOINTS]]) -> usize {
+    (0..frames.len())
+        .max_by(|&a, &b| flexion(&frames[a]).total_cmp(&flexion(&frames[b])))
+        .unwrap_or(frames.len().saturating_sub(1))
 }
 
 struct Scene {

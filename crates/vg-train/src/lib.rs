@@ -42,6 +42,7 @@
 //! # }
 //! ```
 
+pub mod adapt;
 pub mod bundled;
 pub mod episode;
 pub mod eval;

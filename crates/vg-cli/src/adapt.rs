@@ -1,0 +1,140 @@
+//! `vgrasp adapt`: a reference motion bound to the physics hand, its closure reshaped to cage
+//! the training distribution's sphere (`vg_train::adapt`).
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use vg_filter::reference::ReferenceFile;
+use vg_train::adapt::{AdaptConfig, AdaptReport, CageWeights, adapt_to_sphere};
+use vg_train::{Reference, RunConfig};
+
+use crate::fsutil::write_atomic;
+
+/// Arguments of `vgrasp adapt`.
+#[derive(Debug, Args)]
+pub struct AdaptArgs {
+    /// The reference motion (`vgrasp reconstruct`'s output).
+    pub input: PathBuf,
+    /// The adapted reference motion (JSON).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// The run settings the reference will train with: the sphere is the middle of their
+    /// `[env.object] lambda-range` at their `base-size`, the hand theirs (default: the bundled
+    /// settings, λ 0.75 of 8 cm on the normal hand).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The sphere's size factor instead (of the base size; a training size, never an evaluation
+    /// case's).
+    #[arg(long)]
+    pub lambda: Option<f64>,
+    /// The hand instead: normal, long, short, irregular, or a spec TOML.
+    #[arg(long)]
+    pub hand: Option<String>,
+    /// How far each fingertip aims into the sphere's surface, mm.
+    #[arg(long, default_value_t = CageWeights::default().squeeze_mm)]
+    pub squeeze: f64,
+    /// Weight of the fingertips' centroid's distance from the sphere's centre, per mm².
+    #[arg(long, default_value_t = CageWeights::default().centroid)]
+    pub w_centroid: f64,
+    /// Weight of each angle's change from the recorded grasp pose, per degree².
+    #[arg(long, default_value_t = CageWeights::default().keep)]
+    pub w_keep: f64,
+    /// CMA-ES seed.
+    #[arg(long, default_value_t = AdaptConfig::default().seed)]
+    pub seed: u64,
+    /// CMA-ES evaluations at most.
+    #[arg(long, default_value_t = AdaptConfig::default().max_evals)]
+    pub budget: u64,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn gaps(g: &[f64; 5]) -> String {
+    g.iter()
+        .map(|x| format!("{x:+.1}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Runs `vgrasp adapt`.
+pub fn run(args: &AdaptArgs) -> Result<()> {
+    let run = match &args.config {
+        Some(p) => RunConfig::read(p)?,
+        None => RunConfig::default(),
+    };
+    let object = &run.env.object;
+    let lambda = args
+        .lambda
+        .unwrap_or(0.5 * (object.lambda_range[0] + object.lambda_range[1]));
+    if !(lambda.is_finite() && lambda > 0.0) {
+        bail!("--lambda must be positive, got {lambda}");
+    }
+    for (name, w) in [
+        ("--squeeze", args.squeeze),
+        ("--w-centroid", args.w_centroid),
+        ("--w-keep", args.w_keep),
+    ] {
+        if !(w.is_finite() && w >= 0.0) {
+            bail!("{name} must be zero or positive, got {w}");
+        }
+    }
+    let hand = args.hand.clone().unwrap_or_else(|| run.hand.clone());
+    let spec = vg_train::hand_spec(&hand)?;
+    let reference = Reference::read(&args.input)?;
+    let cfg = AdaptConfig {
+        radius: 0.5 * lambda * object.base_size,
+        weights: CageWeights {
+            squeeze_mm: args.squeeze,
+            centroid: args.w_centroid,
+            keep: args.w_keep,
+        },
+        seed: args.seed,
+        max_evals: args.budget,
+    };
+    let (motion, report) = adapt_to_sphere(&reference.motion, &spec, &cfg)?;
+    let mut provenance = reference.provenance.clone();
+    if !provenance.is_object() {
+        provenance = serde_json::json!({});
+    }
+    provenance["adapted"] = serde_json::json!({
+        "from": reference.path.display().to_string(),
+        "from_sha256": reference.sha256,
+        "hand": hand,
+        "lambda": lambda,
+        "report": report,
+    });
+    let file = ReferenceFile::new(&motion, "adapted", provenance);
+    write_atomic(&args.output, file.to_json().as_bytes())?;
+    #[allow(clippy::print_stdout, clippy::print_stderr)]
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report, lambda, &hand);
+        eprintln!("wrote {}", args.output.display());
+    }
+    Ok(())
+}
+
+#[allow(clippy::print_stdout)]
+fn print_report(r: &AdaptReport, lambda: f64, hand: &str) {
+    println!(
+        "sphere λ {lambda} ({:.1} mm radius), {hand} hand; grasp frame {} (after: {})",
+        1e3 * r.config.radius,
+        r.grasp_frame[0],
+        r.grasp_frame[1]
+    );
+    // the sphere where the environment places it: at the grasp frame's fingertip centroid
+    for (name, f) in [("recorded", &r.before), ("adapted", &r.after)] {
+        println!(
+            "  {name:>8}: tip gaps (mm, thumb first) {}; deepest phalanx {:+.1} mm",
+            gaps(&f.tip_gaps_mm),
+            f.deepest_link_mm
+        );
+    }
+    println!(
+        "  change at the grasp frame: mean {:.1}°, largest {:.1}° ({} CMA-ES evaluations)",
+        r.mean_change_deg, r.max_change_deg, r.cage.evals
+    );
+}

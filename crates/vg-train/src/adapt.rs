@@ -1,0 +1,395 @@
+//! Binding a recorded motion to the physics hand (the paper's "data adaption", §6.1.2 and
+//! Fig. 8): the recorded closure is reshaped so that the model hand's five fingertips cage the
+//! training distribution's sphere, with as little change to the recorded angles as that allows.
+//!
+//! A recorded grasp closes on the object the person held (a mug, a box) with that person's
+//! hand. On the model hand, at the environment's placement (the object's centre at the
+//! fingertips' centroid of the reference's most flexed frame), the five tips then seldom meet a
+//! training sphere at all, and without a first all-tips contact there is no η to learn from
+//! (docs/results-real.md measured a 0% grasp rate in every row on the raw ManipNet mug
+//! reference). [`adapt_to_sphere`] does this:
+//!
+//! 1. The **grasp frame** is the environment's: the most flexed frame
+//!    ([`vg_env::env::grasp_frame`]).
+//! 2. Its pose is solved again by [`cage_sphere`]: CMA-ES over the 20 angles (Table 1's limits
+//!    less 2°) and the sphere's centre, minimising in millimetres the squared gap of each
+//!    fingertip ball to the sphere's surface less `squeeze` (the tips aim 2 mm into it by
+//!    default: at a gap of zero the model's tips stop just short under the motors' tracking
+//!    error, and a grip holds by pressing), `centroid` times the squared distance of the tips'
+//!    centroid from the centre (the environment puts the centre there), 100 times the squared
+//!    depth of any phalanx capsule or the palm in the sphere, and `keep` times the squared change
+//!    of each angle from the recorded pose, in degrees.
+//! 3. The change `Δ` is carried into the closure by its progress: frame `t` gets `w(t) Δ`, with
+//!    `w(t)` the projection of `q(t) − q(0)` on `q(g) − q(0)` (the share of the recorded closure
+//!    done by then), clamped to [0, 1] and never decreasing up to the grasp frame, and 1 after
+//!    it. The first frame is the recording's own; the timing is the recording's.
+//! 4. Every angle is bound to Table 1's limits again.
+//!
+//! The sphere is the training distribution's, never an evaluation case's: the caller passes its
+//! radius (`vgrasp adapt` takes the middle of the training λ range, `λ × base size / 2`).
+//!
+//! (Compiled, not run: a doctest binary of this crate cannot find libtorch; the unit tests run
+//! the same.)
+//!
+//! ```no_run
+//! use vg_filter::{Motion, NUM_JOINTS};
+//! use vg_hand::HandSpec;
+//! use vg_train::adapt::{AdaptConfig, adapt_to_sphere};
+//!
+//! // a hand closing to a flat fist-like pose that cages nothing
+//! let closed = [30.0, 0.0, 0.0, 0.0, 10.0, 0.0, 85.0, 10.0, 10.0, 0.0, 85.0, 10.0,
+//!               10.0, 0.0, 85.0, 10.0, 10.0, 0.0, 85.0, 10.0];
+//! let frames = (0..31)
+//!     .map(|t| std::array::from_fn(|j| closed[j] * t as f64 / 30.0))
+//!     .collect();
+//! let motion = Motion::new(30.0, frames)?;
+//! let cfg = AdaptConfig { radius: 0.03, max_evals: 20_000, ..AdaptConfig::default() };
+//! let (adapted, report) = adapt_to_sphere(&motion, &HandSpec::default(), &cfg)?;
+//! assert_eq!(adapted.frames[0], motion.frames[0]); // the start is the recording's
+//! let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+//! assert!(worst(&report.after.tip_gaps_mm) < worst(&report.before.tip_gaps_mm));
+//! # Ok::<(), anyhow::Error>(())
+//! ```
+
+use anyhow::{Context, Result, bail};
+use nalgebra::Point3;
+use serde::Serialize;
+use vg_cmaes::{Bound, CmaesConfig, minimize};
+use vg_filter::{Motion, NUM_JOINTS};
+use vg_hand::{FINGERS, HandSpec, Kinematics, kinematics::HandPose};
+
+/// How [`cage_sphere`] weighs its terms (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CageWeights {
+    /// How far each fingertip ball aims into the sphere's surface, mm: the gap term is
+    /// `(gap + squeeze)²`, so that the tips press on the object instead of stopping at it.
+    pub squeeze_mm: f64,
+    /// Weight of the squared distance of the tips' centroid from the sphere's centre, per mm².
+    pub centroid: f64,
+    /// Weight of the squared change of each angle from the anchor pose, per degree².
+    pub keep: f64,
+}
+
+impl Default for CageWeights {
+    fn default() -> Self {
+        CageWeights {
+            squeeze_mm: 2.0,
+            centroid: 1.0,
+            keep: 0.01,
+        }
+    }
+}
+
+/// How well a pose cages a sphere, mm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CageFit {
+    /// Each fingertip ball's gap to the sphere's surface (negative: inside it), thumb first.
+    pub tip_gaps_mm: [f64; 5],
+    /// The tips' centroid's distance from the sphere's centre.
+    pub centroid_mm: f64,
+    /// The deepest any phalanx capsule reaches into the sphere (negative: all clear of it).
+    pub deepest_link_mm: f64,
+}
+
+/// A pose [`cage_sphere`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CagePose {
+    /// The 20 joint angles, degrees.
+    pub angles_deg: [f64; NUM_JOINTS],
+    /// The sphere's centre, palm frame, m.
+    pub centre: [f64; 3],
+    /// The objective's value.
+    pub cost: f64,
+    /// Its fit.
+    pub fit: CageFit,
+    /// Objective evaluations spent.
+    pub evals: u64,
+}
+
+fn segment_distance(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+    (p - (a + ab * t)).norm()
+}
+
+/// How deep each phalanx capsule of `pose` reaches into the sphere at `c` of `radius`, mm
+/// (negative when clear of it); the distal capsule is taken short of its tip ball.
+pub fn link_depths_mm(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    pose: &HandPose,
+    c: &Point3<f64>,
+    radius: f64,
+) -> [f64; 15] {
+    let lengths = kin.lengths();
+    std::array::from_fn(|l| {
+        let (f, k) = (l / 3, l % 3);
+        let r = spec.finger(FINGERS[f]).radii[k];
+        let end = if k == 2 {
+            0.6 * lengths[f][k]
+        } else {
+            lengths[f][k]
+        };
+        let link = pose.links[l];
+        let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
+        (radius + r - segment_distance(c, &a, &b)) * 1e3
+    })
+}
+
+/// How `pose` cages the sphere at `c` of `radius`.
+pub fn cage_fit(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    pose: &HandPose,
+    c: &Point3<f64>,
+    radius: f64,
+) -> CageFit {
+    CageFit {
+        tip_gaps_mm: pose
+            .fingertips
+            .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3),
+        centroid_mm: (pose.fingertip_centroid() - c).norm() * 1e3,
+        deepest_link_mm: link_depths_mm(spec, kin, pose, c, radius)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+/// The pose near `anchor_deg` whose five fingertips cage a sphere of `radius` (m), and where
+/// that sphere sits (the objective of the module docs' step 2). CMA-ES starts at the anchor
+/// and `centre0` (palm frame, m) with step 0.1 and the given `seed`, for at most `max_evals`
+/// evaluations; the centre stays within x ∈ [−5, 5] cm, y ∈ [−3, 12] cm, z ∈ [0, 12] cm of the
+/// palm frame, and the sphere 2 mm clear of the palm's face.
+pub fn cage_sphere(
+    spec: &HandSpec,
+    anchor_deg: &[f64; NUM_JOINTS],
+    centre0: Point3<f64>,
+    radius: f64,
+    weights: CageWeights,
+    seed: u64,
+    max_evals: u64,
+) -> Result<CagePose> {
+    if !(radius.is_finite() && radius > 0.0) {
+        bail!("the sphere's radius must be positive, got {radius} m");
+    }
+    let kin = Kinematics::new(spec)?;
+    let palm_face = spec.palm.half_extents[2];
+    let objective = |x: &[f64]| -> (f64, CageFit) {
+        let q: [f64; NUM_JOINTS] = std::array::from_fn(|j| x[j]);
+        let c = Point3::new(x[20], x[21], x[22]);
+        let pose = kin.forward(&q);
+        let fit = cage_fit(spec, &kin, &pose, &c, radius);
+        let mut cost = fit
+            .tip_gaps_mm
+            .iter()
+            .map(|g| (g + weights.squeeze_mm).powi(2))
+            .sum::<f64>();
+        cost += weights.centroid * fit.centroid_mm * fit.centroid_mm;
+        for depth in link_depths_mm(spec, &kin, &pose, &c, radius) {
+            cost += 100.0 * depth.max(0.0).powi(2);
+        }
+        let palm = (palm_face + radius + 0.002 - c.z) * 1e3;
+        cost += 100.0 * palm.max(0.0).powi(2);
+        for (qj, pj) in q.iter().zip(anchor_deg) {
+            cost += weights.keep * (qj.to_degrees() - pj).powi(2);
+        }
+        (cost, fit)
+    };
+    let limits = spec.joint_limits_rad();
+    let margin = 2f64.to_radians();
+    let mut lower: Vec<f64> = limits.iter().map(|l| l[0] + margin).collect();
+    let mut upper: Vec<f64> = limits.iter().map(|l| l[1] - margin).collect();
+    lower.extend([-0.05, -0.03, 0.0]);
+    upper.extend([0.05, 0.12, 0.12]);
+    // the start inside the search box
+    let mut x0: Vec<f64> = anchor_deg.iter().map(|d| d.to_radians()).collect();
+    x0.extend(centre0.coords.iter());
+    for ((x, lo), hi) in x0.iter_mut().zip(&lower).zip(&upper) {
+        *x = x.clamp(*lo, *hi);
+    }
+    let cfg = CmaesConfig {
+        sigma: 0.1,
+        seed,
+        lower: Some(Bound::PerCoordinate(lower)),
+        upper: Some(Bound::PerCoordinate(upper)),
+        max_evals: Some(max_evals),
+        ..CmaesConfig::default()
+    };
+    let best = minimize(|x| objective(x).0, &x0, &cfg).context("the cage's CMA-ES")?;
+    let (cost, fit) = objective(&best.x);
+    Ok(CagePose {
+        angles_deg: std::array::from_fn(|j| best.x[j].to_degrees()),
+        centre: [best.x[20], best.x[21], best.x[22]],
+        cost,
+        fit,
+        evals: best.evals,
+    })
+}
+
+/// How [`adapt_to_sphere`] adapts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AdaptConfig {
+    /// The sphere's radius, m (the training distribution's middle: the bundled λ ∈ [0.5, 1] of
+    /// an 8 cm base size gives 0.03).
+    pub radius: f64,
+    /// The cage's weights.
+    pub weights: CageWeights,
+    /// CMA-ES seed.
+    pub seed: u64,
+    /// CMA-ES evaluations at most.
+    pub max_evals: u64,
+}
+
+impl Default for AdaptConfig {
+    fn default() -> Self {
+        AdaptConfig {
+            radius: 0.03,
+            weights: CageWeights::default(),
+            seed: 1,
+            max_evals: 200_000,
+        }
+    }
+}
+
+/// What [`adapt_to_sphere`] did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AdaptReport {
+    /// The settings.
+    pub config: AdaptConfig,
+    /// The grasp frame (the most flexed), of the recording and of the result.
+    pub grasp_frame: [usize; 2],
+    /// The recorded grasp pose against the sphere where the environment would place it (its
+    /// centre at the tips' centroid).
+    pub before: CageFit,
+    /// The result's grasp pose against the sphere where the environment places it.
+    pub after: CageFit,
+    /// The solved cage.
+    pub cage: CagePose,
+    /// The change at the grasp frame, degrees per joint.
+    pub change_deg: [f64; NUM_JOINTS],
+    /// The largest and the mean absolute change at the grasp frame, degrees.
+    pub max_change_deg: f64,
+    /// See `max_change_deg`.
+    pub mean_change_deg: f64,
+}
+
+/// The fit of the most flexed frame of `frames` (degrees) to the sphere the environment would
+/// place there, and that frame.
+fn placed_fit(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    frames: &[[f64; NUM_JOINTS]],
+    radius: f64,
+) -> (usize, CageFit) {
+    let rad: Vec<[f64; NUM_JOINTS]> = frames.iter().map(|f| f.map(f64::to_radians)).collect();
+    let g = vg_env::env::grasp_frame(&rad);
+    let pose = kin.forward(&rad[g]);
+    (
+        g,
+        cage_fit(spec, kin, &pose, &pose.fingertip_centroid(), radius),
+    )
+}
+
+/// `motion` bound to `spec`'s hand so that its closure cages a sphere of `cfg.radius` (the
+/// module docs give the procedure).
+pub fn adapt_to_sphere(
+    motion: &Motion,
+    spec: &HandSpec,
+    cfg: &AdaptConfig,
+) -> Result<(Motion, AdaptReport)> {
+    let kin = Kinematics::new(spec)?;
+    let (g, before) = placed_fit(spec, &kin, &motion.frames, cfg.radius);
+    let recorded = motion.frames[g];
+    let pose = kin.forward(&recorded.map(f64::to_radians));
+    let cage = cage_sphere(
+        spec,
+        &recorded,
+        pose.fingertip_centroid(),
+        cfg.radius,
+        cfg.weights,
+        cfg.seed,
+        cfg.max_evals,
+    )?;
+    let change: [f64; NUM_JOINTS] = std::array::from_fn(|j| cage.angles_deg[j] - recorded[j]);
+    // the closure's progress, never decreasing up to the grasp frame
+    let q0 = motion.frames[0];
+    let span: [f64; NUM_JOINTS] = std::array::from_fn(|j| recorded[j] - q0[j]);
+    let span2: f64 = span.iter().map(|s| s * s).sum();
+    let mut w = 0.0f64;
+    let limits = spec.joint_limits_rad();
+    let frames = motion
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(t, f)| {
+            w = if t >= g || span2 < 1e-12 {
+                1.0
+            } else {
+                let p: f64 = (0..NUM_JOINTS).map(|j| (f[j] - q0[j]) * span[j]).sum();
+                w.max((p / span2).clamp(0.0, 1.0))
+            };
+            std::array::from_fn(|j| {
+                let [lo, hi] = limits[j].map(f64::to_degrees);
+                (f[j] + w * change[j]).clamp(lo, hi)
+            })
+        })
+        .collect();
+    let adapted = Motion::new(motion.fps, frames).context("the adapted motion")?;
+    let (g2, after) = placed_fit(spec, &kin, &adapted.frames, cfg.radius);
+    let abs: Vec<f64> = change.iter().map(|c| c.abs()).collect();
+    Ok((
+        adapted,
+        AdaptReport {
+            config: *cfg,
+            grasp_frame: [g, g2],
+            before,
+            after,
+            cage,
+            change_deg: change,
+            max_change_deg: abs.iter().copied().fold(0.0, f64::max),
+            mean_change_deg: abs.iter().sum::<f64>() / NUM_JOINTS as f64,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vg_filter::synth::{GraspKind, keyframed};
+
+    /// The project's cylinder grasp, adapted to the 3 cm sphere: the grasp pose cages it, the
+    /// first frame is untouched, every frame stays within the limits, and each joint's change
+    /// grows with the closure and never shrinks before the grasp frame.
+    #[test]
+    fn the_cylinder_grasp_adapts_to_a_sphere_with_a_growing_change() {
+        let motion = keyframed(GraspKind::Cylinder, 30.0, 3.0);
+        let spec = HandSpec::default();
+        let cfg = AdaptConfig {
+            max_evals: 40_000,
+            ..AdaptConfig::default()
+        };
+        let (adapted, r) = adapt_to_sphere(&motion, &spec, &cfg).unwrap();
+        let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(worst(&r.before.tip_gaps_mm) > 5.0, "{:?}", r.before);
+        assert!(
+            r.after.tip_gaps_mm.iter().all(|g| (-5.0..=0.5).contains(g)),
+            "{:?}",
+            r.after
+        );
+        assert_eq!(adapted.frames[0], motion.frames[0]);
+        let limits = spec.joint_limits_rad();
+        let g = r.grasp_frame[0];
+        for j in 0..NUM_JOINTS {
+            let [lo, hi] = limits[j].map(f64::to_degrees);
+            let mut last = 0.0;
+            for (t, (a, m)) in adapted.frames.iter().zip(&motion.frames).enumerate() {
+                assert!((lo..=hi).contains(&a[j]), "frame {t} joint {j}: {}", a[j]);
+                let d = (a[j] - m[j]).abs();
+                if t <= g && (lo + 1e-9..=hi - 1e-9).contains(&(m[j] + r.change_deg[j])) {
+                    assert!(d + 1e-9 >= last, "frame {t} joint {j}: {d} after {last}");
+                    last = d;
+                }
+            }
+        }
+    }
+}
