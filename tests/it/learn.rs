@@ -985,6 +985,7 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
         "reconstruction/reference.png",
         "reconstruction/report.json",
         "reconstruction/keypoints.json",
+        "reconstruction/reference-adapted.json",
     ] {
         let p = x.join(f);
         assert!(
@@ -1002,14 +1003,21 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
             .unwrap()
             .starts_with(b"\x89MCAP0\r\n")
     );
-    let own = sha256_of(&x.join("reconstruction/reference.json"));
+    // it learns from the reconstruction bound to the hand (vgrasp adapt)
+    let own = sha256_of(&x.join("reconstruction/reference-adapted.json"));
     assert_eq!(sha256_of(&x.join("reference.json")), own);
+    let adapted = crate::json(&x.join("reconstruction/reference-adapted.json"));
+    assert_eq!(
+        adapted["provenance"]["adapted"]["from_sha256"],
+        sha256_of(&x.join("reconstruction/reference.json")).as_str()
+    );
     let eval = crate::json(&x.join("eval.json"));
     let row = &eval.as_array().unwrap()[0];
     assert_eq!(row["reference_sha256"], own.as_str());
     assert_eq!(row["episodes"], 2);
     assert_eq!(row["baseline"]["episodes"], 2, "{row}");
     assert!(row["vs_baseline"]["sim"].is_number());
+    assert!(stderr.contains("bound to the normal hand"), "{stderr}");
     // the video is no grasp of a sphere: the bundled target is not this reference's
     assert!(stderr.contains("no target is set"), "{stderr}");
     assert!(

@@ -1,7 +1,7 @@
 //! `vgrasp adapt`: a reference motion bound to the physics hand, its closure reshaped to cage
 //! the training distribution's sphere (`vg_train::adapt`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use clap::Args;
@@ -58,6 +58,42 @@ fn gaps(g: &[f64; 5]) -> String {
         .join(" ")
 }
 
+/// Adapts the reference at `input` to the sphere of `cfg` on `hand` (a name or spec file) and
+/// writes it to `output`, its provenance saying from what (`lambda` is recorded there).
+pub fn adapt_file(
+    input: &Path,
+    output: &Path,
+    hand: &str,
+    lambda: f64,
+    cfg: &AdaptConfig,
+) -> Result<AdaptReport> {
+    let spec = vg_train::hand_spec(hand)?;
+    let reference = Reference::read(input)?;
+    let (motion, report) = adapt_to_sphere(&reference.motion, &spec, cfg)?;
+    let mut provenance = reference.provenance.clone();
+    if !provenance.is_object() {
+        provenance = serde_json::json!({});
+    }
+    provenance["adapted"] = serde_json::json!({
+        "from": reference.path.display().to_string(),
+        "from_sha256": reference.sha256,
+        "hand": hand,
+        "lambda": lambda,
+        "report": report,
+    });
+    let file = ReferenceFile::new(&motion, "adapted", provenance);
+    write_atomic(output, file.to_json().as_bytes())?;
+    Ok(report)
+}
+
+/// The sphere `vgrasp adapt` and `vgrasp learn` adapt to for the run settings `run`: the middle
+/// of their λ range, and the radius at their base size.
+pub fn training_sphere(run: &RunConfig) -> (f64, f64) {
+    let o = &run.env.object;
+    let lambda = 0.5 * (o.lambda_range[0] + o.lambda_range[1]);
+    (lambda, 0.5 * lambda * o.base_size)
+}
+
 /// Runs `vgrasp adapt`.
 pub fn run(args: &AdaptArgs) -> Result<()> {
     let run = match &args.config {
@@ -65,9 +101,7 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         None => RunConfig::default(),
     };
     let object = &run.env.object;
-    let lambda = args
-        .lambda
-        .unwrap_or(0.5 * (object.lambda_range[0] + object.lambda_range[1]));
+    let lambda = args.lambda.unwrap_or(training_sphere(&run).0);
     if !(lambda.is_finite() && lambda > 0.0) {
         bail!("--lambda must be positive, got {lambda}");
     }
@@ -81,8 +115,6 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         }
     }
     let hand = args.hand.clone().unwrap_or_else(|| run.hand.clone());
-    let spec = vg_train::hand_spec(&hand)?;
-    let reference = Reference::read(&args.input)?;
     let cfg = AdaptConfig {
         radius: 0.5 * lambda * object.base_size,
         weights: CageWeights {
@@ -93,20 +125,7 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         seed: args.seed,
         max_evals: args.budget,
     };
-    let (motion, report) = adapt_to_sphere(&reference.motion, &spec, &cfg)?;
-    let mut provenance = reference.provenance.clone();
-    if !provenance.is_object() {
-        provenance = serde_json::json!({});
-    }
-    provenance["adapted"] = serde_json::json!({
-        "from": reference.path.display().to_string(),
-        "from_sha256": reference.sha256,
-        "hand": hand,
-        "lambda": lambda,
-        "report": report,
-    });
-    let file = ReferenceFile::new(&motion, "adapted", provenance);
-    write_atomic(&args.output, file.to_json().as_bytes())?;
+    let report = adapt_file(&args.input, &args.output, &hand, lambda, &cfg)?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

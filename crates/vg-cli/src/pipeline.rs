@@ -1,5 +1,6 @@
 //! `vgrasp learn`: from a recording of a hand to a grasping controller in one command. Each step
-//! is the command of the same name (reconstruct, train, eval with the baseline, render, record),
+//! is the command of the same name (reconstruct and adapt, train, eval with the baseline, render,
+//! record),
 //! run one after another into one folder, which is then an ordinary run folder.
 
 use std::path::PathBuf;
@@ -49,6 +50,10 @@ pub struct LearnArgs {
     /// `auto`: learn from the grasp before the object's first lift (needs --object-track).
     #[arg(long, value_parser = ["auto"], requires = "object_track", conflicts_with_all = ["start", "end"])]
     pub grasp: Option<String>,
+    /// Train on the reconstruction as it is, without binding its closure to the model hand
+    /// (`vgrasp adapt`: by default the grasp pose is reshaped to cage the middle training sphere).
+    #[arg(long)]
+    pub no_adapt: bool,
 }
 
 fn step(k: usize, what: &str) {
@@ -123,12 +128,42 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         argv.extend(["--grasp".into(), g.clone()]);
     }
     crate::reconstruct::run(&crate::reconstruct::parse_args(argv)?, progress)?;
+    let reference = if args.no_adapt {
+        p("reference.json")
+    } else {
+        let (run, _) = args.settings.resolve()?;
+        let (lambda, radius) = crate::adapt::training_sphere(&run);
+        let cfg = vg_train::adapt::AdaptConfig {
+            radius,
+            ..Default::default()
+        };
+        let report = crate::adapt::adapt_file(
+            &p("reference.json"),
+            &p("reference-adapted.json"),
+            &run.hand,
+            lambda,
+            &cfg,
+        )?;
+        let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        #[allow(clippy::print_stderr)]
+        {
+            eprintln!(
+                "      bound to the {} hand: its tips {:.1} mm from the λ {lambda} sphere at most, \
+                 {:.1} mm as recorded (change {:.1}° on average)",
+                run.hand,
+                worst(&report.after.tip_gaps_mm),
+                worst(&report.before.tip_gaps_mm),
+                report.mean_change_deg
+            );
+        }
+        p("reference-adapted.json")
+    };
 
     // 2. train on it
     step(2, &format!("training on it into {}", out.display()));
     crate::learn::train(
         &TrainArgs {
-            reference: Some(p("reference.json")),
+            reference: Some(reference),
             settings: args.settings.clone(),
             out: out.clone(),
             resume: false,
@@ -269,7 +304,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         ("episodes.mcap", "one episode per object, for Foxglove"),
         (
             "reconstruction/",
-            "keypoints, reference, its plot and report",
+            "keypoints, reference, its plot and report, and the reference bound to the hand",
         ),
     ] {
         println!("    {f:<16} {what}");
