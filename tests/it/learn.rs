@@ -1035,7 +1035,7 @@ fn the_bundled_learned_wrist_settings_train_and_evaluate_with_three_more_actions
         bundled.contains("mode = \"fixed\""),
         "the bundled wrist is the paper's"
     );
-    for name in ["wrist", "protocol-b"] {
+    for name in ["wrist", "wrist-hold", "protocol-b"] {
         let config = root().join(format!("assets/config/{name}.toml"));
         let text = std::fs::read_to_string(&config).unwrap();
         assert!(text.contains("mode = \"learned\""), "{name}");
