@@ -15,6 +15,9 @@ if cargo tree -p vg-viz --no-default-features --features mcap -e normal --locked
     echo "vg-viz --features mcap pulls in wgpu" >&2
     exit 1
 fi
+echo "[test] vendor/rapier3d: the crates.io release plus its patches; its multibody tests" >&2
+scripts/check-vendor.sh
+CARGO_TARGET_DIR="$root/target/rapier3d" cargo test --manifest-path vendor/rapier3d/Cargo.toml --tests --locked
 echo "[test] cargo doc" >&2
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 echo "[test] cargo test" >&2
