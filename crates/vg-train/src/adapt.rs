@@ -31,7 +31,7 @@
 //! (Compiled, not run: a doctest binary of this crate cannot find libtorch; the unit tests run
 //! the same.)
 //!
-//! ```no_run
+//! ```no_run,standalone_crate
 //! use vg_filter::{Motion, NUM_JOINTS};
 //! use vg_hand::HandSpec;
 //! use vg_train::adapt::{AdaptConfig, adapt_to_sphere};
