@@ -1398,5 +1398,17 @@ fn adapt_refuses_bad_input() {
         ],
     );
     assert!(err.contains("--lambda"), "{err}");
+    let err = fails(
+        d,
+        &[
+            "adapt",
+            bundled.to_str().unwrap(),
+            "-o",
+            "a.json",
+            "--clear-lambda",
+            "0",
+        ],
+    );
+    assert!(err.contains("--clear-lambda"), "{err}");
     assert!(!d.join("a.json").exists());
 }

@@ -40,6 +40,16 @@ pub struct AdaptArgs {
     /// Weight of each angle's change from the recorded grasp pose, per degree².
     #[arg(long, default_value_t = CageWeights::default().keep)]
     pub w_keep: f64,
+    /// Keep the approach clear of the largest training sphere (the top of the λ range): a frame
+    /// whose hand reaches into it is drawn back along its closure.
+    #[arg(long)]
+    pub clear: bool,
+    /// Keep the approach clear of the sphere of this size factor instead (implies --clear).
+    #[arg(long)]
+    pub clear_lambda: Option<f64>,
+    /// Frames the last approach takes at least, from clear of that sphere to the grasp pose.
+    #[arg(long, default_value_t = AdaptConfig::default().arrival_frames)]
+    pub arrival_frames: usize,
     /// CMA-ES seed.
     #[arg(long, default_value_t = AdaptConfig::default().seed)]
     pub seed: u64,
@@ -124,7 +134,18 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         },
         seed: args.seed,
         max_evals: args.budget,
+        clear_radius: match (args.clear, args.clear_lambda) {
+            (_, Some(l)) => Some(0.5 * l * object.base_size),
+            (true, None) => Some(0.5 * object.lambda_range[1] * object.base_size),
+            (false, None) => None,
+        },
+        arrival_frames: args.arrival_frames,
     };
+    if let Some(l) = args.clear_lambda
+        && !(l.is_finite() && l > 0.0)
+    {
+        bail!("--clear-lambda must be positive, got {l}");
+    }
     let report = adapt_file(&args.input, &args.output, &hand, lambda, &cfg)?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]
     if args.json {

@@ -24,6 +24,12 @@
 //!    done by then), clamped to [0, 1] and never decreasing up to the grasp frame, and 1 after
 //!    it. The first frame is the recording's own; the timing is the recording's.
 //! 4. Every angle is bound to Table 1's limits again.
+//! 5. With `clear_radius` (off by default), the approach keeps clear of the largest training
+//!    sphere: a frame before the grasp frame whose hand reaches into that sphere (at the same
+//!    placement) is drawn back along its closure until it does not, never opening again on the
+//!    way in, and the last approach takes at least `arrival_frames` frames. The recorded
+//!    closure swept the fingers through where a larger sphere sits, so they met it early, off
+//!    the reference.
 //!
 //! The sphere is the training distribution's, never an evaluation case's: the caller passes its
 //! radius (`vgrasp adapt` takes the middle of the training λ range, `λ × base size / 2`).
@@ -238,6 +244,11 @@ pub struct AdaptConfig {
     pub seed: u64,
     /// CMA-ES evaluations at most.
     pub max_evals: u64,
+    /// The largest training sphere's radius, m, that the approach keeps clear of (step 5 of the
+    /// module docs); `None` keeps the recorded approach.
+    pub clear_radius: Option<f64>,
+    /// Frames the last approach takes at least, from clear of that sphere to the grasp pose.
+    pub arrival_frames: usize,
 }
 
 impl Default for AdaptConfig {
@@ -247,6 +258,8 @@ impl Default for AdaptConfig {
             weights: CageWeights::default(),
             seed: 1,
             max_evals: 200_000,
+            clear_radius: None,
+            arrival_frames: 9,
         }
     }
 }
@@ -288,6 +301,81 @@ fn placed_fit(
         g,
         cage_fit(spec, kin, &pose, &pose.fingertip_centroid(), radius),
     )
+}
+
+/// How deep the hand of `pose` reaches into the sphere at `c` of `radius` (tips and phalanges),
+/// mm; negative when clear of it.
+fn hand_depth_mm(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    pose: &HandPose,
+    c: &Point3<f64>,
+    radius: f64,
+) -> f64 {
+    let f = cage_fit(spec, kin, pose, c, radius);
+    f.tip_gaps_mm
+        .iter()
+        .map(|g| -g)
+        .fold(f.deepest_link_mm, f64::max)
+}
+
+/// Step 5 of the module docs: each frame before the grasp frame `g` is drawn back along its
+/// closure (`q0 + s (q − q0)`, the largest `s` ≤ 1 by bisection) until the hand is clear of the
+/// sphere of `radius` at the grasp's placement; the share `s` never decreases up to `g`, and over
+/// the last `arrival` frames it rises at least linearly to 1, so that the final approach from
+/// clear of that sphere to the grasp pose takes that long instead of one frame.
+fn clear_approach(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    mut frames: Vec<[f64; NUM_JOINTS]>,
+    g: usize,
+    radius: f64,
+    arrival: usize,
+) -> Vec<[f64; NUM_JOINTS]> {
+    let rad = |f: &[f64; NUM_JOINTS]| f.map(f64::to_radians);
+    let c = kin.forward(&rad(&frames[g])).fingertip_centroid();
+    let q0 = frames[0];
+    let at = |f: &[f64; NUM_JOINTS], s: f64| -> [f64; NUM_JOINTS] {
+        std::array::from_fn(|j| q0[j] + s * (f[j] - q0[j]))
+    };
+    let depth = |q: &[f64; NUM_JOINTS]| hand_depth_mm(spec, kin, &kin.forward(&rad(q)), &c, radius);
+    // the most of each frame's closure that stays clear
+    let mut share: Vec<f64> = frames[..g]
+        .iter()
+        .map(|f| {
+            if depth(f) <= 0.0 {
+                return 1.0;
+            }
+            if depth(&at(f, 0.0)) > 0.0 {
+                return 1.0; // the start itself is inside: nothing to draw back to
+            }
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..30 {
+                let mid = 0.5 * (lo + hi);
+                if depth(&at(f, mid)) <= 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        })
+        .collect();
+    // never opening again on the way in, and arriving over the last `arrival` frames
+    for t in (0..g.saturating_sub(1)).rev() {
+        share[t] = share[t].min(share[t + 1]);
+    }
+    let ramp_from = g.saturating_sub(arrival);
+    if let Some(&s0) = share.get(ramp_from) {
+        for (k, t) in (ramp_from..g).enumerate() {
+            let ramp = s0 + (1.0 - s0) * k as f64 / (g - ramp_from) as f64;
+            share[t] = share[t].max(ramp);
+        }
+    }
+    for (f, s) in frames.iter_mut().zip(share) {
+        *f = at(f, s);
+    }
+    frames
 }
 
 /// `motion` bound to `spec`'s hand so that its closure cages a sphere of `cfg.radius` (the
@@ -334,6 +422,10 @@ pub fn adapt_to_sphere(
             })
         })
         .collect();
+    let frames = match cfg.clear_radius {
+        Some(r) => clear_approach(spec, &kin, frames, g, r, cfg.arrival_frames),
+        None => frames,
+    };
     let adapted = Motion::new(motion.fps, frames).context("the adapted motion")?;
     let (g2, after) = placed_fit(spec, &kin, &adapted.frames, cfg.radius);
     let abs: Vec<f64> = change.iter().map(|c| c.abs()).collect();
@@ -356,6 +448,53 @@ pub fn adapt_to_sphere(
 mod tests {
     use super::*;
     use vg_filter::synth::{GraspKind, keyframed};
+
+    /// With `clear_radius`, the frames before the last approach keep the hand out of the larger
+    /// sphere (where the environment places it), drawn back along their closure: the first frame
+    /// and the grasp pose stay as without it, and the closure still never opens on the way in.
+    #[test]
+    fn a_clear_approach_keeps_out_of_the_larger_sphere() {
+        let motion = keyframed(GraspKind::Cylinder, 30.0, 3.0);
+        let spec = HandSpec::default();
+        let kin = Kinematics::new(&spec).unwrap();
+        let base = AdaptConfig {
+            max_evals: 40_000,
+            ..AdaptConfig::default()
+        };
+        let (plain, r) = adapt_to_sphere(&motion, &spec, &base).unwrap();
+        let g = r.grasp_frame[1];
+        let clear = AdaptConfig {
+            clear_radius: Some(0.04),
+            arrival_frames: 6,
+            ..base
+        };
+        let (cleared, r2) = adapt_to_sphere(&motion, &spec, &clear).unwrap();
+        assert_eq!(r2.grasp_frame[1], g);
+        assert_eq!(cleared.frames[0], plain.frames[0]);
+        assert_eq!(cleared.frames[g], plain.frames[g]);
+        let rad = |f: &[f64; NUM_JOINTS]| f.map(f64::to_radians);
+        let c = kin.forward(&rad(&plain.frames[g])).fingertip_centroid();
+        let depth =
+            |f: &[f64; NUM_JOINTS]| hand_depth_mm(&spec, &kin, &kin.forward(&rad(f)), &c, 0.04);
+        let inside = |frames: &[[f64; NUM_JOINTS]]| {
+            frames[..g - 6].iter().filter(|f| depth(f) > 1e-6).count()
+        };
+        assert!(
+            inside(&plain.frames) > 0,
+            "the plain approach never enters the 4 cm sphere"
+        );
+        assert_eq!(inside(&cleared.frames), 0, "the cleared approach enters it");
+        let flexion = |f: &[f64; NUM_JOINTS]| -> f64 {
+            (0..NUM_JOINTS).filter(|j| j % 4 != 1).map(|j| f[j]).sum()
+        };
+        for t in 1..=g {
+            assert!(
+                flexion(&cleared.frames[t]) + 1e-6 >= flexion(&cleared.frames[t - 1])
+                    || flexion(&plain.frames[t]) < flexion(&plain.frames[t - 1]),
+                "frame {t} opens where the plain closure does not"
+            );
+        }
+    }
 
     /// The project's cylinder grasp, adapted to the 3 cm sphere: the grasp pose cages it, the
     /// first frame is untouched, every frame stays within the limits, and each joint's change
