@@ -938,8 +938,9 @@ fn a_run_remembers_the_reference_it_learnt_from() {
     assert!(e.contains("changed after training"), "{e}");
 }
 
-/// `vgrasp learn` on the shared video with a tiny budget: every step runs and every output is
-/// there, the evaluation carries its baseline and the reference it learnt from.
+/// `vgrasp learn --fit-hand` on the shared video with a tiny budget: every step runs and every
+/// output is there, the reference is bound to the fitted hand and the run learns on it, and the
+/// evaluation carries its baseline and the reference it learnt from.
 #[test]
 fn learn_goes_from_the_shared_video_to_a_controller() {
     let Some(video) = crate::shared("hand-video/human_hand_video.mp4") else {
@@ -960,6 +961,7 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
             "8",
             "--episodes",
             "2",
+            "--fit-hand",
         ],
     );
     let (stdout, stderr) = (
@@ -986,6 +988,7 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
         "reconstruction/report.json",
         "reconstruction/keypoints.json",
         "reconstruction/reference-adapted.json",
+        "reconstruction/hand.toml",
     ] {
         let p = x.join(f);
         assert!(
@@ -1017,7 +1020,25 @@ fn learn_goes_from_the_shared_video_to_a_controller() {
     assert_eq!(row["episodes"], 2);
     assert_eq!(row["baseline"]["episodes"], 2, "{row}");
     assert!(row["vs_baseline"]["sim"].is_number());
-    assert!(stderr.contains("bound to the normal hand"), "{stderr}");
+    assert!(
+        stderr.contains("bound to the") && stderr.contains("hand.toml hand"),
+        "{stderr}"
+    );
+    // it learnt on the person's hand (--fit-hand): the run's hand is the fitted one
+    let lengths = |p: &std::path::Path| -> Vec<toml::Value> {
+        let t: toml::Table = std::fs::read_to_string(p).unwrap().parse().unwrap();
+        ["thumb", "index", "middle", "ring", "pinky"]
+            .iter()
+            .map(|f| t[*f]["lengths"].clone())
+            .collect()
+    };
+    let fitted = lengths(&x.join("reconstruction/hand.toml"));
+    assert_eq!(lengths(&x.join("hand.toml")), fitted);
+    let normal = toml::Table::try_from(vg_hand::HandSpec::default()).unwrap();
+    assert_ne!(
+        fitted[1], normal["index"]["lengths"],
+        "the fit is the normal hand"
+    );
     // the video is no grasp of a sphere: the bundled target is not this reference's
     assert!(stderr.contains("no target is set"), "{stderr}");
     assert!(

@@ -1287,6 +1287,49 @@ fn the_recorded_object_is_placed_where_the_hand_held_it() {
     }
 }
 
+/// `vgrasp learn --object-from-track` on the mug take: the run trains with the recorded mesh where
+/// the hand held it, on the reference as recorded (not bound to a sphere).
+#[test]
+fn learn_places_the_recorded_object_from_its_track() {
+    let Some(hand) = shared("manipnet/mug1/rightHand.bvh") else {
+        return;
+    };
+    let track = shared("manipnet/mug1/mug1.bvh").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let err = ok(
+        d,
+        &[
+            "learn",
+            hand.to_str().unwrap(),
+            "--object-track",
+            track.to_str().unwrap(),
+            "--grasp",
+            "auto",
+            "--object-from-track",
+            "--steps",
+            "600",
+            "--agents",
+            "8",
+            "--episodes",
+            "1",
+            "--out",
+            "x",
+        ],
+    );
+    assert!(!err.contains("bound to the"), "{err}");
+    assert!(!d.join("x/reconstruction/reference-adapted.json").exists());
+    let cfg = std::fs::read_to_string(d.join("x/config.toml")).unwrap();
+    assert!(
+        cfg.contains("centre = [") && cfg.contains("kinds = [\"mesh\"]"),
+        "{cfg}"
+    );
+    assert_eq!(
+        vg_train::util::sha256_file(&d.join("x/reference.json")).unwrap(),
+        vg_train::util::sha256_file(&d.join("x/reconstruction/reference.json")).unwrap()
+    );
+}
+
 /// `vgrasp adapt` binds each ManipNet take's closure to the model hand: the recorded fingertips
 /// miss the training sphere (λ 0.75, where the environment places it) by centimetres, the
 /// adapted ones press on it; the start of the motion stays the recording's, the file says what it

@@ -50,6 +50,16 @@ pub struct LearnArgs {
     /// `auto`: learn from the grasp before the object's first lift (needs --object-track).
     #[arg(long, value_parser = ["auto"], requires = "object_track", conflicts_with_all = ["start", "end"])]
     pub grasp: Option<String>,
+    /// Learn on the person's own hand: fit it to the recording's keypoints (as `vgrasp hand
+    /// fit`; reconstruction/hand.toml) and adapt, train and evaluate on it.
+    #[arg(long, conflicts_with = "hand")]
+    pub fit_hand: bool,
+    /// Place the recorded object where the hand held it, with the track's mesh (as `vgrasp
+    /// train --object-from-track`; needs --object-track). The reference is then trained on as
+    /// recorded (--no-adapt): binding its closure to a sphere would move the fingertips off the
+    /// object where it was held.
+    #[arg(long, requires = "object_track")]
+    pub object_from_track: bool,
     /// Train on the reconstruction as it is, without binding its closure to the model hand
     /// (`vgrasp adapt`: by default the grasp pose is reshaped to cage the middle training sphere).
     #[arg(long)]
@@ -127,11 +137,16 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     if let Some(g) = &args.grasp {
         argv.extend(["--grasp".into(), g.clone()]);
     }
+    let mut settings = args.settings.clone();
+    if args.fit_hand {
+        argv.extend(["--fit-hand".into(), s(p("hand.toml"))]);
+        settings.hand = Some(s(p("hand.toml")));
+    }
     crate::reconstruct::run(&crate::reconstruct::parse_args(argv)?, progress)?;
-    let reference = if args.no_adapt {
+    let reference = if args.no_adapt || args.object_from_track {
         p("reference.json")
     } else {
-        let (run, _) = args.settings.resolve()?;
+        let (run, _) = settings.resolve()?;
         let (lambda, radius) = crate::adapt::training_sphere(&run);
         let cfg = vg_train::adapt::AdaptConfig {
             radius,
@@ -164,12 +179,12 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
     crate::learn::train(
         &TrainArgs {
             reference: Some(reference),
-            settings: args.settings.clone(),
+            settings,
             out: out.clone(),
             resume: false,
             record: None,
             object_at: None,
-            object_from_track: false,
+            object_from_track: args.object_from_track,
         },
         progress,
     )?;
