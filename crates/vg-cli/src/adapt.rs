@@ -96,12 +96,17 @@ pub fn adapt_file(
     Ok(report)
 }
 
-/// The sphere `vgrasp adapt` and `vgrasp learn` adapt to for the run settings `run`: the middle
-/// of their λ range, and the radius at their base size.
-pub fn training_sphere(run: &RunConfig) -> (f64, f64) {
-    let o = &run.env.object;
-    let lambda = 0.5 * (o.lambda_range[0] + o.lambda_range[1]);
-    (lambda, 0.5 * lambda * o.base_size)
+/// The size factor `vgrasp adapt` and `vgrasp learn` adapt to for the run settings `run`: the
+/// middle of their λ range.
+pub fn training_lambda(run: &RunConfig) -> f64 {
+    let [lo, hi] = run.env.object.lambda_range;
+    0.5 * (lo + hi)
+}
+
+/// The radius of the sphere of size factor `lambda` in the run settings `run` (λ times their base
+/// size, a diameter), m.
+pub fn sphere_radius(run: &RunConfig, lambda: f64) -> f64 {
+    0.5 * lambda * run.env.object.base_size
 }
 
 /// Runs `vgrasp adapt`.
@@ -110,10 +115,14 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         Some(p) => RunConfig::read(p)?,
         None => RunConfig::default(),
     };
-    let object = &run.env.object;
-    let lambda = args.lambda.unwrap_or(training_sphere(&run).0);
+    let lambda = args.lambda.unwrap_or(training_lambda(&run));
     if !(lambda.is_finite() && lambda > 0.0) {
         bail!("--lambda must be positive, got {lambda}");
+    }
+    if let Some(l) = args.clear_lambda
+        && !(l.is_finite() && l > 0.0)
+    {
+        bail!("--clear-lambda must be positive, got {l}");
     }
     for (name, w) in [
         ("--squeeze", args.squeeze),
@@ -126,7 +135,7 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
     }
     let hand = args.hand.clone().unwrap_or_else(|| run.hand.clone());
     let cfg = AdaptConfig {
-        radius: 0.5 * lambda * object.base_size,
+        radius: sphere_radius(&run, lambda),
         weights: CageWeights {
             squeeze_mm: args.squeeze,
             centroid: args.w_centroid,
@@ -134,18 +143,13 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         },
         seed: args.seed,
         max_evals: args.budget,
-        clear_radius: match (args.clear, args.clear_lambda) {
-            (_, Some(l)) => Some(0.5 * l * object.base_size),
-            (true, None) => Some(0.5 * object.lambda_range[1] * object.base_size),
-            (false, None) => None,
-        },
+        // --clear: the top of the training range
+        clear_radius: args
+            .clear_lambda
+            .or(args.clear.then_some(run.env.object.lambda_range[1]))
+            .map(|l| sphere_radius(&run, l)),
         arrival_frames: args.arrival_frames,
     };
-    if let Some(l) = args.clear_lambda
-        && !(l.is_finite() && l > 0.0)
-    {
-        bail!("--clear-lambda must be positive, got {l}");
-    }
     let report = adapt_file(&args.input, &args.output, &hand, lambda, &cfg)?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]
     if args.json {

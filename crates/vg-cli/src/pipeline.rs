@@ -147,9 +147,9 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
         p("reference.json")
     } else {
         let (run, _) = settings.resolve()?;
-        let (lambda, radius) = crate::adapt::training_sphere(&run);
+        let lambda = crate::adapt::training_lambda(&run);
         let cfg = vg_train::adapt::AdaptConfig {
-            radius,
+            radius: crate::adapt::sphere_radius(&run, lambda),
             ..Default::default()
         };
         let report = crate::adapt::adapt_file(

@@ -150,14 +150,29 @@ pub fn cage_fit(
     c: &Point3<f64>,
     radius: f64,
 ) -> CageFit {
+    fit_with_depths(
+        spec,
+        pose,
+        c,
+        radius,
+        &link_depths_mm(spec, kin, pose, c, radius),
+    )
+}
+
+/// [`cage_fit`] from the phalanges' depths ([`link_depths_mm`]) already computed.
+fn fit_with_depths(
+    spec: &HandSpec,
+    pose: &HandPose,
+    c: &Point3<f64>,
+    radius: f64,
+    depths: &[f64; 15],
+) -> CageFit {
     CageFit {
         tip_gaps_mm: pose
             .fingertips
             .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3),
         centroid_mm: (pose.fingertip_centroid() - c).norm() * 1e3,
-        deepest_link_mm: link_depths_mm(spec, kin, pose, c, radius)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max),
+        deepest_link_mm: depths.iter().copied().fold(f64::NEG_INFINITY, f64::max),
     }
 }
 
@@ -184,14 +199,15 @@ pub fn cage_sphere(
         let q: [f64; NUM_JOINTS] = std::array::from_fn(|j| x[j]);
         let c = Point3::new(x[20], x[21], x[22]);
         let pose = kin.forward(&q);
-        let fit = cage_fit(spec, &kin, &pose, &c, radius);
+        let depths = link_depths_mm(spec, &kin, &pose, &c, radius);
+        let fit = fit_with_depths(spec, &pose, &c, radius, &depths);
         let mut cost = fit
             .tip_gaps_mm
             .iter()
             .map(|g| (g + weights.squeeze_mm).powi(2))
             .sum::<f64>();
         cost += weights.centroid * fit.centroid_mm * fit.centroid_mm;
-        for depth in link_depths_mm(spec, &kin, &pose, &c, radius) {
+        for depth in depths {
             cost += 100.0 * depth.max(0.0).powi(2);
         }
         let palm = (palm_face + radius + 0.002 - c.z) * 1e3;
