@@ -513,6 +513,32 @@ fn manipnet_mocap_reads_through_forward_kinematics() {
     assert!(!d.join("x.json").exists());
 }
 
+/// `vgrasp reconstruct` of a ManipNet take's grasp (`--grasp auto`, from its object track) into
+/// `g.json` of a new temporary folder, with `extra` options; the folder and the hand's BVH, or
+/// `None` (with a message) when the shared data is absent.
+fn reconstruct_take_grasp(
+    take: &str,
+    object: &str,
+    extra: &[&str],
+) -> Option<(tempfile::TempDir, std::path::PathBuf)> {
+    let hand = shared(&format!("manipnet/{take}/rightHand.bvh"))?;
+    let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut args = vec![
+        "reconstruct",
+        hand.to_str().unwrap(),
+        "--object-track",
+        track.to_str().unwrap(),
+        "--grasp",
+        "auto",
+        "-o",
+        "g.json",
+    ];
+    args.extend_from_slice(extra);
+    ok(dir.path(), &args);
+    Some((dir, hand))
+}
+
 /// `--grasp auto` picks the approach and closure before each take's first lift from the object's
 /// track, and records where the object was relative to the wrist.
 #[test]
@@ -523,27 +549,11 @@ fn grasp_auto_finds_the_grasp_before_the_first_lift() {
         ("cube_med2", "cube_med", [12.2, 13.2]),
         ("mug1", "mug1", [6.45, 8.45]),
     ] {
-        let Some(hand) = shared(&format!("manipnet/{take}/rightHand.bvh")) else {
+        let Some((dir, hand)) = reconstruct_take_grasp(take, object, &["--export-bvh", "g.bvh"])
+        else {
             return;
         };
-        let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
-        let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        ok(
-            d,
-            &[
-                "reconstruct",
-                hand.to_str().unwrap(),
-                "--object-track",
-                track.to_str().unwrap(),
-                "--grasp",
-                "auto",
-                "-o",
-                "g.json",
-                "--export-bvh",
-                "g.bvh",
-            ],
-        );
         let r = json(&d.join("g.json"));
         let info = &r["provenance"]["input"]["details"]["object_track"];
         let got: Vec<f64> = info["grasp_window_s"]
@@ -1200,27 +1210,10 @@ fn openpose_folders_and_keypoint_csvs() {
 #[test]
 fn the_recorded_object_is_placed_where_the_hand_held_it() {
     for (take, object) in [("cube_med2", "cube_med"), ("mug1", "mug1")] {
-        let Some(hand) = shared(&format!("manipnet/{take}/rightHand.bvh")) else {
+        let Some((dir, _)) = reconstruct_take_grasp(take, object, &["--until", "filtered"]) else {
             return;
         };
-        let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
-        let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        ok(
-            d,
-            &[
-                "reconstruct",
-                hand.to_str().unwrap(),
-                "--object-track",
-                track.to_str().unwrap(),
-                "--grasp",
-                "auto",
-                "-o",
-                "g.json",
-                "--until",
-                "filtered",
-            ],
-        );
         let info =
             json(&d.join("g.json"))["provenance"]["input"]["details"]["object_track"].clone();
         assert!(
@@ -1338,25 +1331,10 @@ fn learn_places_the_recorded_object_from_its_track() {
 #[test]
 fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
     for (take, object) in [("cube_med2", "cube_med"), ("mug1", "mug1")] {
-        let Some(hand) = shared(&format!("manipnet/{take}/rightHand.bvh")) else {
+        let Some((dir, _)) = reconstruct_take_grasp(take, object, &[]) else {
             return;
         };
-        let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
-        let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        ok(
-            d,
-            &[
-                "reconstruct",
-                hand.to_str().unwrap(),
-                "--object-track",
-                track.to_str().unwrap(),
-                "--grasp",
-                "auto",
-                "-o",
-                "g.json",
-            ],
-        );
         let report = ok_json(d, &["adapt", "g.json", "-o", "a.json", "--json"]);
         let gaps = |k: &str| -> Vec<f64> {
             report[k]["tip_gaps_mm"]
