@@ -1,24 +1,23 @@
 //! `vgrasp train` and `vgrasp eval`: the training library's [`Trainer`] and [`evaluate`] behind
 //! the command line, with `metrics.csv`, a progress bar, Ctrl-C and the printed tables.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use serde::Deserialize as _;
 use vg_env::{ObjectKind, RewardMode};
 use vg_filter::Motion;
 use vg_filter::reference::ReferenceFile;
-use vg_train::reference::{HAND_FILE, REFERENCE_FILE, Reference, short};
+use vg_train::reference::Reference;
+pub use vg_train::runs::Interrupted;
+use vg_train::runs::RunFolder;
 use vg_train::{
-    BASELINE_LABEL, EvalCase, EvalSummary, MetricsSink, Progress, RunConfig, StopToken, Trainer,
+    BASELINE_LABEL, EvalCase, EvalSummary, MetricsSink, Progress, RunConfig, StopToken,
     baseline_env, eta_cell, evaluate, hand_spec,
 };
-
-use crate::fsutil::write_atomic;
 
 /// Finds the repository's assets from the binary's location or the current folder.
 pub fn asset(rel: &str) -> PathBuf {
@@ -377,7 +376,7 @@ fn show_table(out: &mut String, t: &toml::Table, at: &str, source: &dyn Fn(&str)
 static STOP: Mutex<Option<StopToken>> = Mutex::new(None);
 
 /// A fresh token for a new run, wired to Ctrl-C.
-fn ctrl_c_token() -> StopToken {
+pub(crate) fn ctrl_c_token() -> StopToken {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // A second handler cannot be installed; then Ctrl-C keeps its default (stop at once).
@@ -393,42 +392,38 @@ fn ctrl_c_token() -> StopToken {
     token
 }
 
-/// A training run stopped by Ctrl-C: `vgrasp` exits with status 130 and this message.
-#[derive(Debug)]
-pub struct Interrupted(pub String);
-
-impl std::fmt::Display for Interrupted {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for Interrupted {}
-
-/// `metrics.csv` (one row per iteration, by cleanrl's names) and the progress bar.
-struct CliSink {
-    csv: std::fs::File,
-    header: Option<Vec<String>>,
+/// The progress bar of a training run: steps, SPS, return, Sim, η and the target check.
+pub(crate) struct ProgressSink {
     bar: indicatif::ProgressBar,
 }
 
-impl MetricsSink for CliSink {
+impl ProgressSink {
+    /// A bar named `name` over `total` steps (hidden unless `progress`).
+    pub(crate) fn new(progress: bool, name: &str, total: u64) -> Self {
+        let bar = if progress {
+            indicatif::ProgressBar::new(total)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{name} {{bar:30}} {{pos}}/{{len}} steps, eta {{eta}} {{msg}}"
+            ))
+            .expect("template"),
+        );
+        ProgressSink { bar }
+    }
+}
+
+impl Drop for ProgressSink {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl MetricsSink for ProgressSink {
     fn record(&mut self, p: &Progress<'_>) -> Result<()> {
         let m = p.metrics;
-        let columns = match &self.header {
-            Some(h) => h,
-            None => {
-                let names: Vec<String> = m.iter().map(|(k, _)| k.to_string()).collect();
-                writeln!(self.csv, "{}", names.join(","))?;
-                self.header.insert(names)
-            }
-        };
-        let vals: Vec<String> = columns
-            .iter()
-            .map(|c| format!("{}", m.get(c).unwrap_or(f64::NAN)))
-            .collect();
-        writeln!(self.csv, "{}", vals.join(","))?;
-        self.csv.flush()?;
         self.bar.set_position(p.global_step);
         let target_msg = p.last_check.map_or(String::new(), |c| {
             format!(
@@ -452,202 +447,41 @@ impl MetricsSink for CliSink {
     }
 }
 
-/// The metrics one `metrics.csv` row holds, by cleanrl's names.
-pub(crate) fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .with_context(|| format!("{}: empty", path.display()))?
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    let mut rows = Vec::new();
-    for (i, l) in lines.enumerate() {
-        let row: Vec<f64> = l
-            .split(',')
-            .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
-            .collect();
-        if row.len() != header.len() {
-            bail!(
-                "{}:{}: {} values, the header has {}",
-                path.display(),
-                i + 2,
-                row.len(),
-                header.len()
-            );
-        }
-        rows.push(row);
-    }
-    Ok((header, rows))
-}
-
-/// Draws learning curves (return, Sim, η against env steps; the paper's Fig. 9) of one or more
-/// runs into `out` (PNG or SVG), atomically.
-pub fn plot_curves(runs: &[(String, PathBuf)], title: &str, out: &Path) -> Result<()> {
-    use vg_viz::plot::{Curve, PALETTE, Panel, plot_panels};
-    let cols = [
-        ("charts/episodic_return", "episodic return", 1.0),
-        ("eval/sim", "Sim (%)", 100.0),
-        ("eval/eta", "eta (%)", 100.0),
-    ];
-    let mut panels: Vec<Panel> = cols
-        .iter()
-        .map(|(_, name, _)| Panel {
-            title: (*name).to_string(),
-            x_label: "env steps".into(),
-            y_label: (*name).to_string(),
-            curves: Vec::new(),
-            markers: false,
-        })
-        .collect();
-    for (k, (label, dir)) in runs.iter().enumerate() {
-        let (header, rows) = read_metrics(&dir.join("metrics.csv"))?;
-        let col = |name: &str| header.iter().position(|h| h == name);
-        let x = col("charts/global_step")
-            .with_context(|| format!("{}: no charts/global_step column", dir.display()))?;
-        for (p, (name, _, scale)) in cols.iter().enumerate() {
-            let Some(c) = col(name) else { continue };
-            panels[p].curves.push(Curve {
-                label: label.clone(),
-                color: PALETTE[k % PALETTE.len()],
-                points: rows.iter().map(|r| (r[x], scale * r[c])).collect(),
-            });
-        }
-    }
-    let staged = crate::fsutil::Staged::new(out)?;
-    plot_panels(staged.path(), title, &panels)?;
-    staged.commit()?;
-    Ok(())
-}
-
 /// Runs `vgrasp train`.
 pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
     let start = Instant::now();
-    let ckpt_path = args.out.join("checkpoint.json");
+    let folder = RunFolder::new(&args.out);
+    let ckpt_path = folder.checkpoint();
     if let Some(p) = &args.record {
         crate::record::check_output(p)?;
     }
-    let mut cfg = if args.resume {
-        let given = args.settings.any_but_steps();
-        if given {
+    let mut trainer = if args.resume {
+        if args.settings.any_but_steps() {
             bail!(
                 "--resume continues {} with its own config.toml: drop the other settings options (--steps may change the budget)",
                 args.out.display()
             );
         }
-        if !ckpt_path.is_file() {
-            bail!("{}: no checkpoint to resume from", ckpt_path.display());
-        }
-        let mut cfg = RunConfig::read(&args.out.join("config.toml"))?;
-        if let Some(s) = args.settings.steps {
-            cfg.ppo.total_timesteps = s;
-        }
-        cfg.target.validate()?;
-        cfg
+        folder.resume(args.settings.steps, args.reference.as_deref())?
     } else {
-        args.settings.resolve()?.0
-    };
-    let run_copy = args.out.join(REFERENCE_FILE);
-    let reference = if args.resume && run_copy.is_file() {
-        // a resumed run continues on its own reference
-        let own = Reference::read(&run_copy)?;
-        if let Some(p) = &args.reference {
-            let given = Reference::read(p)?;
-            if given.sha256 != own.sha256 {
-                bail!(
-                    "{}: sha256 {} is not the reference {} was trained on ({}, sha256 {}): --resume continues on its own",
-                    p.display(),
-                    short(&given.sha256),
-                    args.out.display(),
-                    run_copy.display(),
-                    short(&own.sha256)
-                );
-            }
+        let mut cfg = args.settings.resolve()?.0;
+        let reference = Reference::read_or_bundled(args.reference.as_deref())?;
+        let spec = hand_spec(&cfg.hand)?;
+        if args.object_at.is_some() || args.object_from_track {
+            place_recorded_object(&mut cfg, &reference, &spec, args.object_from_track)?;
         }
-        own
-    } else {
-        Reference::read_or_bundled(args.reference.as_deref())?
-    };
-    let spec = hand_spec(&cfg.hand)?;
-    if args.object_at.is_some() || args.object_from_track {
-        place_recorded_object(&mut cfg, &reference, &spec, args.object_from_track)?;
-    }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create the run folder", args.out.display()))?;
-    write_atomic(
-        &args.out.join("config.toml"),
-        toml::to_string(&cfg)?.as_bytes(),
-    )?;
-    // written once the checkpoint (on --resume) is known to be this reference's
-    let copy_bytes = (!(args.resume && run_copy.is_file())).then(|| reference.bytes.clone());
-    write_atomic(
-        &args.out.join(HAND_FILE),
-        toml::to_string(&spec)?.as_bytes(),
-    )?;
-    let mut trainer = if args.resume {
-        // the budget may have been changed with --steps; everything else must agree
-        Trainer::resume(cfg, &spec, reference, &ckpt_path).with_context(|| {
-            format!(
-                "--resume continues on its own reference and config.toml (those of {})",
-                args.out.display()
-            )
-        })?
-    } else {
-        Trainer::new(cfg, &spec, reference)?
+        folder.start(cfg, &spec, reference)?
     };
     let no_target_note = trainer.no_target_reason();
     #[allow(clippy::print_stderr)]
     if let Some(n) = &no_target_note {
         eprintln!("{n}");
     }
-    if let Some(bytes) = &copy_bytes {
-        write_atomic(&run_copy, bytes)?;
-    }
-    trainer.save_checkpoints_to(&ckpt_path);
     let cfg = trainer.config().clone();
-    let bar = if progress {
-        indicatif::ProgressBar::new(cfg.ppo.total_timesteps)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "train {bar:30} {pos}/{len} steps, eta {eta} {msg}",
-        )
-        .expect("template"),
-    );
-    bar.set_position(trainer.global_step());
-    let csv_path = args.out.join("metrics.csv");
-    let resuming_csv = args.resume && csv_path.is_file();
-    // a resumed run keeps its file's columns (a run from an older vgrasp may lack some that
-    // are logged now, or have some that are not: those get NaN)
-    let header: Option<Vec<String>> = if resuming_csv {
-        Some(read_metrics(&csv_path)?.0)
-    } else {
-        None
-    };
-    let csv = std::fs::OpenOptions::new()
-        .create(true)
-        .append(resuming_csv)
-        .write(true)
-        .truncate(!resuming_csv)
-        .open(&csv_path)
-        .with_context(|| format!("{}: cannot write", csv_path.display()))?;
-    let mut sink = CliSink { csv, header, bar };
-    let report = trainer.run(&mut sink, &ctrl_c_token())?;
-    sink.bar.finish_and_clear();
-    let curves = args.out.join("curves.png");
-    let name = args
-        .out
-        .file_name()
-        .map_or_else(|| "run".to_string(), |n| n.to_string_lossy().into_owned());
-    plot_curves(
-        &[(name.clone(), args.out.clone())],
-        &format!("training: {name}"),
-        &curves,
-    )?;
+    let mut bar = ProgressSink::new(progress, "train", cfg.ppo.total_timesteps);
+    bar.bar.set_position(trainer.global_step());
+    let report = folder.train(&mut trainer, &mut bar, &ctrl_c_token())?;
+    drop(bar);
     if report.stopped {
         return Err(Interrupted(format!(
             "interrupted at {} steps; checkpoint saved to {}; continue with: vgrasp train --out {} --resume",
@@ -657,7 +491,6 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
         ))
         .into());
     }
-    trainer.save_policy(args.out.join("policy.json"))?;
     if let Some(path) = &args.record {
         let driver = vg_train::Driver::Policy {
             policy: trainer.policy(),
@@ -840,56 +673,30 @@ pub struct MeshArgs {
 }
 
 impl MeshArgs {
+    /// The options, checked.
+    pub fn options(&self) -> Result<vg_train::MeshOptions> {
+        Ok(vg_train::MeshOptions {
+            scale: self.object_scale,
+            density: self.object_density,
+            orientation: self.object_orientation.as_ref().map(|v| [v[0], v[1], v[2]]),
+            open: match self.object_open.as_deref() {
+                None => None,
+                Some("refuse") => Some(vg_mesh::OpenMesh::Refuse),
+                Some("hull") => Some(vg_mesh::OpenMesh::Hull),
+                Some(v) => bail!("--object-open: expected refuse or hull, got {v:?}"),
+            },
+        })
+    }
+
     /// Applies the options to `object`'s mesh; an option without a mesh is an error.
     pub fn apply(&self, object: &mut vg_env::ObjectConfig) -> Result<()> {
-        let given = self.object_scale.is_some()
-            || self.object_density.is_some()
-            || self.object_orientation.is_some()
-            || self.object_open.is_some();
-        let Some(m) = object.mesh.as_mut() else {
-            if given {
-                bail!(
-                    "--object-scale, --object-density, --object-orientation and --object-open need a mesh --object (.obj, .stl, .ply, .glb or .gltf)"
-                );
-            }
-            return Ok(());
-        };
-        if let Some(v) = self.object_scale {
-            m.scale = v;
-        }
-        if let Some(v) = self.object_density {
-            m.density = v;
-        }
-        if let Some(v) = &self.object_orientation {
-            m.orientation = [v[0], v[1], v[2]];
-        }
-        if let Some(v) = &self.object_open {
-            m.open = match v.as_str() {
-                "refuse" => vg_mesh::OpenMesh::Refuse,
-                "hull" => vg_mesh::OpenMesh::Hull,
-                _ => bail!("--object-open: expected refuse or hull, got {v:?}"),
-            };
-        }
-        m.validate().map_err(|e| anyhow::anyhow!("{e}"))
+        self.options()?.apply(object)
     }
 }
 
-/// `--object` of one evaluated case: a primitive's name, or a mesh file `env` then uses (with
-/// `mesh`'s options); the mesh is read and checked here, so a bad file fails before any work.
+/// `--object` of one evaluated case ([`vg_train::object_kind`]).
 pub fn object_kind(arg: &str, mesh: &MeshArgs, env: &mut vg_env::EnvConfig) -> Result<ObjectKind> {
-    let kind = if vg_env::ObjectConfig::is_mesh_path(arg) {
-        env.object.use_mesh(Path::new(arg));
-        ObjectKind::Mesh
-    } else {
-        arg.parse::<ObjectKind>()?
-    };
-    mesh.apply(&mut env.object)?;
-    if let Some(m) = &env.object.mesh
-        && kind == ObjectKind::Mesh
-    {
-        vg_mesh::ObjectMesh::load(m)?;
-    }
-    Ok(kind)
+    vg_train::object_kind(arg, &mesh.options()?, env)
 }
 
 /// One line of an evaluation's means.

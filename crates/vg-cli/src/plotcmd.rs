@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use vg_filter::Motion;
 
-use crate::experiment::{Row, draw_morphology, draw_sweep};
+use vg_train::experiment::{Row, draw_morphology, draw_sweep};
 use vg_train::{Driver, load_policy, run_episode};
 use vg_train::{EvalCase, evaluate, hand_spec};
 use vg_viz::plot::{STAGE_COLORS, Series, plot_joints};

@@ -28,6 +28,70 @@ pub fn hand_spec(name: &str) -> Result<HandSpec> {
         .spec())
 }
 
+/// A mesh object's options over what its settings say (`vgrasp`'s `--object-scale`,
+/// `--object-density`, `--object-orientation` and `--object-open`); `None` keeps the setting.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MeshOptions {
+    /// Metres per file unit.
+    pub scale: Option<f64>,
+    /// Density, kg/m³.
+    pub density: Option<f64>,
+    /// Rotation into the palm frame, degrees about the palm's X, Y and Z.
+    pub orientation: Option<[f64; 3]>,
+    /// What an open or non-manifold mesh gets.
+    pub open: Option<vg_mesh::OpenMesh>,
+}
+
+impl MeshOptions {
+    /// Whether any option is given.
+    pub fn any(&self) -> bool {
+        *self != MeshOptions::default()
+    }
+
+    /// Applies the options to `object`'s mesh; an option without a mesh is an error.
+    pub fn apply(&self, object: &mut vg_env::ObjectConfig) -> Result<()> {
+        let Some(m) = object.mesh.as_mut() else {
+            if self.any() {
+                anyhow::bail!(
+                    "--object-scale, --object-density, --object-orientation and --object-open need a mesh --object (.obj, .stl, .ply, .glb or .gltf)"
+                );
+            }
+            return Ok(());
+        };
+        if let Some(v) = self.scale {
+            m.scale = v;
+        }
+        if let Some(v) = self.density {
+            m.density = v;
+        }
+        if let Some(v) = self.orientation {
+            m.orientation = v;
+        }
+        if let Some(v) = self.open {
+            m.open = v;
+        }
+        m.validate().map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+/// The object `arg` names for `env`: a primitive's name, or a mesh file `env` then uses (with
+/// `mesh`'s options); the mesh is read and checked here, so a bad file fails before any work.
+pub fn object_kind(arg: &str, mesh: &MeshOptions, env: &mut EnvConfig) -> Result<ObjectKind> {
+    let kind = if vg_env::ObjectConfig::is_mesh_path(arg) {
+        env.object.use_mesh(std::path::Path::new(arg));
+        ObjectKind::Mesh
+    } else {
+        arg.parse::<ObjectKind>()?
+    };
+    mesh.apply(&mut env.object)?;
+    if let Some(m) = &env.object.mesh
+        && kind == ObjectKind::Mesh
+    {
+        vg_mesh::ObjectMesh::load(m)?;
+    }
+    Ok(kind)
+}
+
 /// One evaluated episode.
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalEpisode {

@@ -53,15 +53,19 @@ pub mod util;
 pub mod adapter;
 #[cfg(feature = "ppo")]
 pub mod config;
+#[cfg(feature = "runs")]
+pub mod experiment;
 #[cfg(feature = "ppo")]
 pub mod policy;
+#[cfg(feature = "runs")]
+pub mod runs;
 #[cfg(feature = "ppo")]
 pub mod trainer;
 
 pub use episode::{ControllerFn, Driver, EpisodeRun, run_episode};
 pub use eval::{
-    BASELINE_LABEL, Difference, EvalCase, EvalEpisode, EvalSummary, baseline_env, eta_cell,
-    evaluate, hand_spec,
+    BASELINE_LABEL, Difference, EvalCase, EvalEpisode, EvalSummary, MeshOptions, baseline_env,
+    eta_cell, evaluate, hand_spec, object_kind,
 };
 pub use reference::{ChosenReference, PolicyMeta, Reference};
 
