@@ -9,6 +9,10 @@
 //!   no-learning baseline.
 //! - [`load_policy`] loads a run folder, a policy file or the bundled policy with the settings
 //!   and the reference it was trained on ([`mod@reference`]).
+//! - [`runs::RunFolder`] trains into a run folder (settings, reference copy, checkpoints,
+//!   metrics.csv, curves.png, policy.json) and resumes one; [`experiment::paper`] runs the
+//!   paper's experiments from a [`experiment::PaperSettings`] value (the default `runs`
+//!   feature).
 //!
 //! Without the default `ppo` feature the crate needs no libtorch: it plays and evaluates
 //! episodes with controller functions ([`Driver::Controller`]).
