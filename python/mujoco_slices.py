@@ -21,7 +21,8 @@ def accuracy(bp, m, scenario, state, ctrls, sim_seconds):
     """The figures `vgrasp bench physics` reports for its own physics, measured the same way
     once a control period: the fingertip balls' gaps to the sphere (centre distance less both
     radii; a tip within 1 mm touches it), the most a hinge went past its range, and (contact
-    scenario) how far the sphere moved from where it started. The contact scenario plays the
+    scenario) how far the sphere moved from where it started, and the free swing's energy drift
+(`free_swing`). The contact scenario plays the
     control sequences one after another from the closed state without restarting, as vgrasp's
     closed scene does; the random one restarts every episode, as both sides' timed loops do."""
     import mujoco
@@ -52,13 +53,58 @@ def accuracy(bp, m, scenario, state, ctrls, sim_seconds):
         q = d.qpos[adr]
         limit = max(limit, float(np.max(np.maximum(q - hi, lo - q))), 0.0)
     drift = float(np.linalg.norm(d.geom_xpos[obj] - start)) if scenario == "contact" else None
+    swing, margin = free_swing(bp)
     return {
+        "free_swing_energy_drift_pct": swing,
+        "free_swing_limit_margin_deg": margin,
         "max_penetration_mm": 1e3 * pen_max,
         "mean_penetration_mm": 1e3 * pen_sum / periods,
         "max_limit_violation_deg": float(np.degrees(limit)),
         "sphere_drift_mm": None if drift is None else 1e3 * drift,
         "mean_tips_in_contact": tips_sum / periods,
     }
+
+
+SWING_SECONDS = 1.0
+
+
+def swing_velocity(j):
+    """Joint j's starting velocity in the free swing, rad/s (`swing_velocity` in vgrasp's
+    bench.rs: the same on both sides)."""
+    return 0.2 if j % 2 == 0 else -0.2
+
+
+def free_swing(bp):
+    """The free-swinging open hand: no gravity, no actuator force, no joint damping, no contact;
+    every hinge started at the middle of its range at +-0.2 rad/s. Returns the kinetic energy's
+    change over SWING_SECONDS from the end of the first step, in percent, and the closest any
+    hinge came to its range's ends, degrees (a swing that reaches them is not free)."""
+    import mujoco
+    import numpy as np
+
+    m = bp.load()
+    m.opt.gravity[:] = 0.0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    m.dof_damping[:] = 0.0
+    m.actuator_gainprm[:, 0] = 0.0
+    m.actuator_biasprm[:, :] = 0.0
+    d = mujoco.MjData(m)
+    hinges = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE and m.jnt_limited[j]]
+    adr, dof = m.jnt_qposadr[hinges], m.jnt_dofadr[hinges]
+    lo, hi = m.jnt_range[hinges, 0], m.jnt_range[hinges, 1]
+    d.qpos[adr] = 0.5 * (lo + hi)
+    d.qvel[dof] = [swing_velocity(j) for j in range(len(hinges))]
+    mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    e0 = float(d.energy[1])
+    margin = np.inf
+    for _ in range(1, round(SWING_SECONDS / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+        q = d.qpos[adr]
+        margin = min(margin, float(np.min(np.minimum(q - lo, hi - q))))
+    mujoco.mj_forward(m, d)
+    return 100.0 * (float(d.energy[1]) - e0) / e0, float(np.degrees(margin))
 
 
 def main():

@@ -171,7 +171,18 @@ pub struct Accuracy {
     sphere_drift_mm: Option<f64>,
     /// Fingertip balls within 1 mm of the sphere, averaged over the control periods.
     mean_tips_in_contact: f64,
+    /// The free-swinging open hand ([`anchor::free_swing`]): its kinetic energy's change over
+    /// [`anchor::SWING_SECONDS`], percent (0 is exact; `None` from an anchor that does not measure it).
+    #[serde(default)]
+    free_swing_energy_drift_pct: Option<f64>,
+    /// The closest any joint came to its limits in that swing, degrees (negative: it reached
+    /// them, and the swing was not free).
+    #[serde(default)]
+    free_swing_limit_margin_deg: Option<f64>,
 }
+
+/// Control steps of one pool measurement: two episodes of the bench's 3 s reference grasp.
+pub const POOL_STEPS: usize = 180;
 
 /// Simulated time of each engine's accuracy run, s: 300 control periods, ten of the anchor's
 /// 3 s episodes.
@@ -193,8 +204,11 @@ pub struct PhysicsReport {
     physics_steps_per_second: f64,
     sim_seconds_per_second: f64,
     pool_steps_per_second: std::collections::BTreeMap<String, f64>,
-    /// Pool steps/s with 2 threads over 1.
+    /// Pool steps/s with 2 threads over 1: the median over the alternating pairs (each pair
+    /// steps both pools over the same [`POOL_STEPS`] from the same reset and actions).
     pool_scaling: f64,
+    /// That ratio for each pair, sorted.
+    pool_pair_ratios: Vec<f64>,
     mean_tips_in_contact: f64,
     /// Deepest fingertip penetration into the sphere over the measurement, mm.
     max_penetration_mm: f64,
@@ -340,12 +354,15 @@ fn accuracy(scenario: Scenario, config: &SimConfig, sim_seconds: f64) -> Result<
         scene.control_step(&targets(scenario, rng));
         stats.record(&scene);
     }
+    let swing = anchor::free_swing(config)?;
     Ok(Accuracy {
         max_penetration_mm: 1e3 * stats.pen_max,
         mean_penetration_mm: 1e3 * stats.pen_sum / periods as f64,
         max_limit_violation_deg: stats.limit.to_degrees(),
         sphere_drift_mm: finish(scenario, &scene, start_center)?.map(|d| 1e3 * d),
         mean_tips_in_contact: stats.mean_tips(),
+        free_swing_energy_drift_pct: Some(swing.energy_drift_pct),
+        free_swing_limit_margin_deg: Some(swing.limit_margin_deg),
     })
 }
 
@@ -526,28 +543,39 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         Scenario::Closed => Scenario::Open, // residual actions of 0: the reference grasp
         s => s,
     };
-    let mut pool_rates = std::collections::BTreeMap::new();
-    for threads in [1usize, 2] {
-        let mut pool = EnvPool::new(args.agents, threads, &cfg, &spec, &reference)?;
-        pool.reset(Some(0));
-        let mut actions = vec![0.0f32; args.agents * ACT_DIM];
-        let mut n = 0u64;
-        let start = Instant::now();
-        while start.elapsed().as_secs_f64() < args.seconds {
-            for i in 0..args.agents {
-                let t = targets(pool_scenario, &mut rng);
-                for j in 0..ACT_DIM {
-                    actions[i * ACT_DIM + j] = t[j] as f32;
+    // one pool per thread count, measured in alternating pairs over the same two episodes
+    // from the same reset and actions, so that each pair compares the same work
+    let mut pools = [
+        EnvPool::new(args.agents, 1, &cfg, &spec, &reference)?,
+        EnvPool::new(args.agents, 2, &cfg, &spec, &reference)?,
+    ];
+    let mut rates = [Vec::new(), Vec::new()];
+    let mut ratios = Vec::new();
+    let mut actions = vec![0.0f32; args.agents * ACT_DIM];
+    for _ in 0..args.repeats.max(1) {
+        for (k, pool) in pools.iter_mut().enumerate() {
+            pool.reset(Some(0));
+            let rng = &mut Rng::seed_from_u64(1);
+            let start = Instant::now();
+            for _ in 0..POOL_STEPS {
+                for i in 0..args.agents {
+                    let t = targets(pool_scenario, rng);
+                    for j in 0..ACT_DIM {
+                        actions[i * ACT_DIM + j] = t[j] as f32;
+                    }
                 }
+                pool.step(&actions)?;
             }
-            pool.step(&actions)?;
-            n += args.agents as u64;
+            rates[k].push((POOL_STEPS * args.agents) as f64 / start.elapsed().as_secs_f64());
         }
-        pool_rates.insert(
-            threads.to_string(),
-            n as f64 / start.elapsed().as_secs_f64(),
-        );
+        let n = rates[1].len() - 1;
+        ratios.push(rates[1][n] / rates[0][n]);
     }
+    let pool_rates: std::collections::BTreeMap<String, f64> = [("1", &rates[0]), ("2", &rates[1])]
+        .into_iter()
+        .map(|(t, r)| (t.to_string(), median(&mut r.clone())))
+        .collect();
+    ratios.sort_by(f64::total_cmp);
     let report = PhysicsReport {
         scenario: args.scenario,
         dt,
@@ -557,7 +585,8 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
         friction_in_bias_pass: config.friction_in_bias_pass,
         physics_steps_per_second: physics,
         sim_seconds_per_second: physics * dt,
-        pool_scaling: pool_rates["2"] / pool_rates["1"],
+        pool_scaling: median(&mut ratios.clone()),
+        pool_pair_ratios: ratios,
         pool_steps_per_second: pool_rates,
         mean_tips_in_contact: tips,
         max_penetration_mm: 1e3 * pen,
@@ -615,7 +644,13 @@ pub fn run(args: &PhysicsArgs) -> Result<()> {
                 if t == "1" { "" } else { "s" }
             );
         }
-        println!("pool 2 / 1 threads  {:.2}x", report.pool_scaling);
+        println!(
+            "pool 2 / 1 threads  {:.2}x (median of {} alternating pairs, {:.2}-{:.2}x)",
+            report.pool_scaling,
+            report.pool_pair_ratios.len(),
+            report.pool_pair_ratios.first().copied().unwrap_or(f64::NAN),
+            report.pool_pair_ratios.last().copied().unwrap_or(f64::NAN)
+        );
     }
     Ok(())
 }
@@ -647,6 +682,27 @@ fn print_accuracy(ours: &Accuracy, mujoco: Option<&Accuracy>) {
     );
     row("sphere drift", &|a| a.sphere_drift_mm, "mm");
     row("tips in contact", &|a| Some(a.mean_tips_in_contact), "");
+    // printed with more digits: a good integrator keeps it within hundredths of a percent
+    let Some(a) = ours.free_swing_energy_drift_pct else {
+        return;
+    };
+    let margin = |a: &Accuracy| {
+        a.free_swing_limit_margin_deg
+            .map_or("?".to_string(), |m| format!("{m:.1}°"))
+    };
+    let swing = format!("free-swing energy ({} s)", anchor::SWING_SECONDS);
+    match mujoco {
+        Some(m) if m.free_swing_energy_drift_pct.is_some() => println!(
+            "  {swing:<26} {a:>+7.4} | {:>+7.4} % (closest to a limit {} | {})",
+            m.free_swing_energy_drift_pct.unwrap_or(f64::NAN),
+            margin(ours),
+            margin(m)
+        ),
+        _ => println!(
+            "  {swing:<26} {a:>+7.4} % (closest to a limit {})",
+            margin(ours)
+        ),
+    }
 }
 
 /// Arguments of `vgrasp bench train`.

@@ -141,6 +141,70 @@ pub fn keep_closing(noise: &[f64; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
     std::array::from_fn(|j| (close[j] + noise[j]).clamp(-4.0, 4.0))
 }
 
+/// Simulated time of the free swing, s.
+pub const SWING_SECONDS: f64 = 1.0;
+
+/// Joint `j`'s starting velocity in the free swing, rad/s (`swing_velocity` in
+/// `python/mujoco_slices.py`: the same on both sides).
+pub fn swing_velocity(j: usize) -> f64 {
+    if j.is_multiple_of(2) { 0.2 } else { -0.2 }
+}
+
+/// The free-swinging open hand on `config`'s solver: no gravity, no motor torque, no joint
+/// damping, no contact (the hand touches only objects and the scene), every joint started at
+/// the middle of its range at ±0.2 rad/s ([`swing_velocity`]). With nothing to gain or lose
+/// energy from, its kinetic energy should stay what it was: [`FreeSwing`] says how far it did
+/// not.
+///
+/// `vgrasp bench physics --mujoco` measures the same on MuJoCo's model (`free_swing` in
+/// `python/mujoco_slices.py`).
+pub fn free_swing(config: &SimConfig) -> Result<FreeSwing, HandError> {
+    let mut spec = spec();
+    spec.motor.joint_damping = 0.0;
+    let config = SimConfig {
+        gravity: [0.0; 3],
+        ..config.clone()
+    };
+    let mut sim = HandBuilder::new(spec)
+        .palm_pose(palm_pose())
+        .config(config)
+        .build()?;
+    let limits = *sim.hand().joint_limits();
+    sim.set_motor_max_force(0.0)
+        .set_joint_angles(&limits.map(|[lo, hi]| 0.5 * (lo + hi)))
+        .set_joint_velocities(&std::array::from_fn(swing_velocity));
+    sim.step();
+    let start = sim.kinetic_energy();
+    let mut margin = f64::INFINITY;
+    for _ in 1..(SWING_SECONDS / sim.dt()).round() as usize {
+        sim.step();
+        for (q, [lo, hi]) in sim.joint_angles().iter().zip(&limits) {
+            margin = margin.min((q - lo).min(hi - q));
+        }
+    }
+    let end = sim.kinetic_energy();
+    if !(sim.is_finite() && start > 0.0 && end.is_finite()) {
+        return Err(HandError::Unstable(format!(
+            "the free swing has {start} J of kinetic energy at the start, {end} J at the end"
+        )));
+    }
+    Ok(FreeSwing {
+        energy_drift_pct: 100.0 * (end - start) / start,
+        limit_margin_deg: margin.to_degrees(),
+    })
+}
+
+/// What [`free_swing`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeSwing {
+    /// The kinetic energy's change over [`SWING_SECONDS`] from the end of the first physics
+    /// step, percent (0 is exact).
+    pub energy_drift_pct: f64,
+    /// The closest any joint came to its limits, degrees (negative: it reached them, and the
+    /// swing was not free).
+    pub limit_margin_deg: f64,
+}
+
 /// The anchor scene: the hand, a floor and the sphere resting on it under the palm.
 pub struct AnchorScene {
     sim: HandSim,
@@ -266,6 +330,43 @@ mod tests {
             scene.max_tip_penetration() < 1e-3,
             "penetration {} m",
             scene.max_tip_penetration()
+        );
+    }
+
+    #[test]
+    fn the_free_swing_keeps_its_energy_and_its_motors_stay_off() {
+        let swing = free_swing(&SimConfig::default()).unwrap();
+        // MuJoCo's implicitfast at 1/120 s loses 0.0024% over the same swing
+        assert!(
+            swing.energy_drift_pct.abs() < 0.05,
+            "kinetic energy changed {:.4}%",
+            swing.energy_drift_pct
+        );
+        assert!(swing.limit_margin_deg > 1.0, "{swing:?}");
+        // the same swing with the motors on (velocity target 0) loses its energy to them
+        let mut spec = spec();
+        spec.motor.joint_damping = 0.0;
+        let config = SimConfig {
+            gravity: [0.0; 3],
+            ..SimConfig::default()
+        };
+        let mut sim = HandBuilder::new(spec)
+            .palm_pose(palm_pose())
+            .config(config)
+            .build()
+            .unwrap();
+        let limits = *sim.hand().joint_limits();
+        sim.set_joint_angles(&limits.map(|[lo, hi]| 0.5 * (lo + hi)))
+            .set_joint_velocities(&std::array::from_fn(swing_velocity));
+        sim.step();
+        let start = sim.kinetic_energy();
+        for _ in 0..30 {
+            sim.step();
+        }
+        assert!(
+            sim.kinetic_energy() < 0.5 * start,
+            "motors on: {} of {start} J left",
+            sim.kinetic_energy()
         );
     }
 }

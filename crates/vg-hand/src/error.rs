@@ -40,6 +40,9 @@ pub enum HandError {
     /// Rapier refused a body or joint while building the hand (a topology error).
     #[error("building the hand in rapier failed: {0}")]
     Build(String),
+    /// A simulation left the finite states, or did not move where it had to.
+    #[error("the simulation blew up: {0}")]
+    Unstable(String),
 }
 
 impl HandError {

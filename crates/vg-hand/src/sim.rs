@@ -645,6 +645,42 @@ impl Hand {
         }
     }
 
+    /// Sets the 20 joint angular velocities, rad/s (the links' rigid-body velocities follow at
+    /// the next step).
+    pub fn set_joint_velocities(&self, world: &mut PhysicsWorld, velocities: &[f64; NUM_JOINTS]) {
+        for (j, &v) in velocities.iter().enumerate() {
+            let (mb, id) = world
+                .multibody_joints
+                .get_mut(self.joints[j])
+                .expect("hand joints live in the world the hand was inserted into");
+            let dof = mb.link(id).expect("joint link").assembly_id();
+            mb.generalized_velocity_mut()[dof] = v as f32;
+        }
+    }
+
+    /// Sets every joint motor's largest torque, N·m, in place of `motor.max-force` (0: the
+    /// joints swing freely whatever their targets), until it is set again.
+    pub fn set_motor_max_force(&self, world: &mut PhysicsWorld, max_force: f64) {
+        for j in 0..NUM_JOINTS {
+            self.with_joint(world, j, |joint| {
+                joint.set_motor_max_force(JointAxis::AngX, max_force as f32);
+            });
+        }
+    }
+
+    /// The fingers' kinetic energy, J: the links' rigid-body energy as of the last step, and
+    /// the joints' armature (`motor.armature`, ½ a q̇² a joint).
+    pub fn kinetic_energy(&self, world: &PhysicsWorld) -> f64 {
+        let links: f64 = self
+            .links
+            .iter()
+            .map(|&b| f64::from(world.bodies[b].kinetic_energy()))
+            .sum();
+        let armature = self.spec.motor.armature;
+        let joints: f64 = self.joint_velocities(world).iter().map(|v| v * v).sum();
+        links + 0.5 * armature * joints
+    }
+
     /// The 20 joint angles, radians.
     pub fn joint_angles(&self, world: &PhysicsWorld) -> [f64; NUM_JOINTS] {
         std::array::from_fn(|j| {
@@ -814,6 +850,23 @@ impl HandSim {
     pub fn set_joint_angles(&mut self, angles: &[f64; NUM_JOINTS]) -> &mut Self {
         self.hand.set_joint_angles(&mut self.world, angles);
         self
+    }
+
+    /// See [`Hand::set_joint_velocities`] (rad/s).
+    pub fn set_joint_velocities(&mut self, velocities: &[f64; NUM_JOINTS]) -> &mut Self {
+        self.hand.set_joint_velocities(&mut self.world, velocities);
+        self
+    }
+
+    /// See [`Hand::set_motor_max_force`] (N·m).
+    pub fn set_motor_max_force(&mut self, max_force: f64) -> &mut Self {
+        self.hand.set_motor_max_force(&mut self.world, max_force);
+        self
+    }
+
+    /// See [`Hand::kinetic_energy`] (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        self.hand.kinetic_energy(&self.world)
     }
 
     /// See [`Hand::joint_angles`] (radians).
