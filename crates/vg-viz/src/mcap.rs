@@ -707,7 +707,7 @@ mod tests {
     use super::*;
 
     fn scene() -> SceneState {
-        let reference = vg_train::Reference::bundled().unwrap().motion;
+        let reference = vg_filter::synth::keyframed(vg_filter::synth::GraspKind::Sphere, 30.0, 3.0);
         let mut env =
             vg_env::GraspEnv::new(Default::default(), Default::default(), &reference).unwrap();
         env.reset(Some(0));

@@ -507,7 +507,7 @@ mod tests {
     use vg_env::{EnvConfig, GraspEnv};
 
     fn scenes() -> Vec<SceneState> {
-        let reference = vg_train::Reference::bundled().unwrap().motion;
+        let reference = vg_filter::synth::keyframed(vg_filter::synth::GraspKind::Sphere, 30.0, 3.0);
         let mut env = GraspEnv::new(
             EnvConfig::default(),
             vg_hand::HandSpec::default(),
