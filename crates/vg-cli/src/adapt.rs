@@ -50,6 +50,11 @@ pub struct AdaptArgs {
     /// Frames the last approach takes at least, from clear of that sphere to the grasp pose.
     #[arg(long, default_value_t = AdaptConfig::default().arrival_frames)]
     pub arrival_frames: usize,
+    /// Hold the last frame this much longer, s: a window that ends as the object lifts ends as
+    /// the fingers close, and the episode needs the time to reach the pose (the bundled
+    /// reference holds its grasp for 1 s).
+    #[arg(long, default_value_t = AdaptConfig::default().hold_seconds)]
+    pub hold: f64,
     /// CMA-ES seed.
     #[arg(long, default_value_t = AdaptConfig::default().seed)]
     pub seed: u64,
@@ -149,6 +154,7 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
             .or(args.clear.then_some(run.env.object.lambda_range[1]))
             .map(|l| sphere_radius(&run, l)),
         arrival_frames: args.arrival_frames,
+        hold_seconds: args.hold,
     };
     let report = adapt_file(&args.input, &args.output, &hand, lambda, &cfg)?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]

@@ -30,6 +30,11 @@
 //!    way in, and the last approach takes at least `arrival_frames` frames. The recorded
 //!    closure swept the fingers through where a larger sphere sits, so they met it early, off
 //!    the reference.
+//! 6. With `hold_seconds` (0 by default), the last frame is held that much longer. A window
+//!    that ends as the object lifts (`vgrasp reconstruct --grasp auto`) ends as the fingers
+//!    close, often faster than the motors' 4 rad/s (the ManipNet box take closes its little
+//!    finger 40° in its last 3 frames at 30 Hz), so without a hold the episode ends before the
+//!    fingers reach the pose; the bundled reference holds its grasp for 1 s.
 //!
 //! The sphere is the training distribution's, never an evaluation case's: the caller passes its
 //! radius (`vgrasp adapt` takes the middle of the training λ range, `λ × base size / 2`).
@@ -265,6 +270,9 @@ pub struct AdaptConfig {
     pub clear_radius: Option<f64>,
     /// Frames the last approach takes at least, from clear of that sphere to the grasp pose.
     pub arrival_frames: usize,
+    /// How long the last frame is held after the recording's end, s (step 6 of the module
+    /// docs); 0 holds nothing.
+    pub hold_seconds: f64,
 }
 
 impl Default for AdaptConfig {
@@ -276,6 +284,7 @@ impl Default for AdaptConfig {
             max_evals: 200_000,
             clear_radius: None,
             arrival_frames: 9,
+            hold_seconds: 0.0,
         }
     }
 }
@@ -438,10 +447,19 @@ pub fn adapt_to_sphere(
             })
         })
         .collect();
-    let frames = match cfg.clear_radius {
+    let mut frames = match cfg.clear_radius {
         Some(r) => clear_approach(spec, &kin, frames, g, r, cfg.arrival_frames),
         None => frames,
     };
+    if !(cfg.hold_seconds.is_finite() && cfg.hold_seconds >= 0.0) {
+        bail!(
+            "the hold must be a non-negative number of seconds, got {}",
+            cfg.hold_seconds
+        );
+    }
+    let last = *frames.last().context("an empty motion")?;
+    let hold = (cfg.hold_seconds * motion.fps).round() as usize;
+    frames.extend(std::iter::repeat_n(last, hold));
     let adapted = Motion::new(motion.fps, frames).context("the adapted motion")?;
     let (g2, after) = placed_fit(spec, &kin, &adapted.frames, cfg.radius);
     let abs: Vec<f64> = change.iter().map(|c| c.abs()).collect();
@@ -546,5 +564,45 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `hold_seconds` appends the last frame for that long at the motion's rate, and changes
+    /// nothing before it or the grasp pose; a negative hold is refused.
+    #[test]
+    fn a_hold_appends_the_last_frame() {
+        let motion = keyframed(GraspKind::Cylinder, 30.0, 3.0);
+        let spec = HandSpec::default();
+        let base = AdaptConfig {
+            max_evals: 2_000,
+            ..AdaptConfig::default()
+        };
+        let (plain, r) = adapt_to_sphere(&motion, &spec, &base).unwrap();
+        let held = AdaptConfig {
+            hold_seconds: 0.5,
+            ..base
+        };
+        let (longer, rh) = adapt_to_sphere(&motion, &spec, &held).unwrap();
+        assert_eq!(longer.frames.len(), plain.frames.len() + 15);
+        assert_eq!(longer.frames[..plain.frames.len()], plain.frames[..]);
+        let last = plain.frames.last().unwrap();
+        assert!(
+            longer.frames[plain.frames.len()..]
+                .iter()
+                .all(|f| f == last)
+        );
+        // the grasp pose (where the environment places the object) is the same
+        assert_eq!(r.grasp_frame[0], rh.grasp_frame[0]);
+        assert_eq!(
+            longer.frames[rh.grasp_frame[1]],
+            plain.frames[r.grasp_frame[1]]
+        );
+        let bad = AdaptConfig {
+            hold_seconds: -1.0,
+            ..base
+        };
+        let e = adapt_to_sphere(&motion, &spec, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("hold"), "{e}");
     }
 }
