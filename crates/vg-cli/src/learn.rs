@@ -1,4 +1,4 @@
-//! `vgrasp train` and `vgrasp eval`: the training library's [`Trainer`] and [`evaluate`] behind
+//! `vgrasp train` and `vgrasp eval`: the training library's [`RunFolder`] and [`evaluate`] behind
 //! the command line, with `metrics.csv`, a progress bar, Ctrl-C and the printed tables.
 
 use std::path::{Path, PathBuf};
