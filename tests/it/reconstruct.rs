@@ -1364,27 +1364,46 @@ fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
         let sha = vg_train::util::sha256_file(&d.join("g.json")).unwrap();
         assert_eq!(a["provenance"]["adapted"]["from_sha256"], sha.as_str());
         assert_eq!(a["provenance"]["input"], g["provenance"]["input"]);
+        let grasp = |reference: &str, lambda: &str| {
+            ok_json(
+                d,
+                &[
+                    "eval",
+                    "--baseline",
+                    "--reference",
+                    reference,
+                    "--lambda",
+                    lambda,
+                    "--jitter",
+                    "0",
+                    "--episodes",
+                    "1",
+                    "--json",
+                ],
+            )["grasp_rate"]
+                .as_f64()
+                .unwrap()
+        };
+        if take == "cube_med2" {
+            // the box's window ends as its fingers close: held 0.5 s longer, the noiseless
+            // baseline closes all five tips on the λ 0.9 sphere, which it never does without
+            ok_json(
+                d,
+                &["adapt", "g.json", "-o", "h.json", "--hold", "0.5", "--json"],
+            );
+            let h = json(&d.join("h.json"));
+            let frames = |v: &serde_json::Value| v["frames"].as_array().unwrap().clone();
+            assert_eq!(frames(&h).len(), frames(&a).len() + 15);
+            assert_eq!(frames(&h).last(), frames(&a).last());
+            assert_eq!(
+                grasp("a.json", "0.9"),
+                0.0,
+                "the box grasped without the hold"
+            );
+            assert_eq!(grasp("h.json", "0.9"), 1.0, "the held box did not grasp");
+        }
         if take == "mug1" {
-            let grasp = |reference: &str| {
-                ok_json(
-                    d,
-                    &[
-                        "eval",
-                        "--baseline",
-                        "--reference",
-                        reference,
-                        "--lambda",
-                        "0.75",
-                        "--jitter",
-                        "0",
-                        "--episodes",
-                        "1",
-                        "--json",
-                    ],
-                )["grasp_rate"]
-                    .as_f64()
-                    .unwrap()
-            };
+            let grasp = |reference: &str| grasp(reference, "0.75");
             assert_eq!(
                 grasp("g.json"),
                 0.0,
