@@ -427,12 +427,14 @@ impl MetricsSink for ProgressSink {
         self.bar.set_position(p.global_step);
         let target_msg = p.last_check.map_or(String::new(), |c| {
             format!(
-                " | target Sim {:.1}% eta {}{}",
+                " | target Sim {:.1}% eta {}{}{}",
                 100.0 * c.sim,
                 c.eta.map_or("– (no grasp)".to_string(), |e| format!(
                     "{:.2}%",
                     100.0 * e
                 )),
+                c.hold
+                    .map_or(String::new(), |h| format!(" hold {:.0}%", 100.0 * h)),
                 if p.first_met.is_some() { " (met)" } else { "" }
             )
         });
@@ -539,13 +541,17 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 target.describe()
             ),
             (None, Some(c)) => eprintln!(
-                "target ({}) not met; the last check gave Sim {:.2}%, η {}",
+                "target ({}) not met; the last check gave Sim {:.2}%, η {}{}",
                 target.describe(),
                 100.0 * c.sim,
                 c.eta.map_or(
                     "– (the five tips were never all in contact)".to_string(),
                     |e| { format!("{:.2}%", 100.0 * e) }
-                )
+                ),
+                c.hold.map_or(String::new(), |h| format!(
+                    ", validation hold {:.1}%",
+                    100.0 * h
+                ))
             ),
             (None, None) => {
                 if let Some(n) = &no_target_note {

@@ -46,6 +46,13 @@ pub struct TargetConfig {
     pub sim: f64,
     /// η to stay at or below, a fraction. Default 0.015 (the sphere target).
     pub eta: f64,
+    /// The validation hold to reach as well, a fraction; unset (the default), none is checked.
+    /// It is the figure `scripts/select_policy.sh` ranks runs by: the mean hold-test success
+    /// of `object` over λ 0.5, 0.6, ..., 1.0, 10 episodes a size with 5 mm placement noise on
+    /// the validation seeds 2000-2009, never a report's. Such a check costs 60 episodes and
+    /// their hold tests.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hold: Option<f64>,
     /// sha256 of the reference motion these thresholds are set for: training on another
     /// reference checks no target (and says so). Unset: the thresholds apply to any reference.
     /// The bundled settings set it to the bundled sphere grasp's.
@@ -61,6 +68,7 @@ impl Default for TargetConfig {
             lambda: 0.75,
             sim: 0.86,
             eta: 0.015,
+            hold: None,
             reference_sha256: None,
         }
     }
@@ -78,6 +86,11 @@ impl TargetConfig {
         if !(self.eta.is_finite() && self.eta >= 0.0) {
             bail!("target.eta: must be >= 0, got {}", self.eta);
         }
+        if let Some(h) = self.hold
+            && !(0.0..=1.0).contains(&h)
+        {
+            bail!("target.hold: must be a fraction in [0, 1], got {h}");
+        }
         Ok(())
     }
 
@@ -92,16 +105,26 @@ impl TargetConfig {
         sim >= self.sim && eta.is_some_and(|e| e <= self.eta)
     }
 
+    /// Whether the validation hold `hold` reaches [`TargetConfig::hold`] (always, when no hold
+    /// is asked for).
+    pub fn hold_met(&self, hold: Option<f64>) -> bool {
+        self.hold.is_none_or(|want| hold.is_some_and(|h| h >= want))
+    }
+
     /// One line naming the case and the thresholds.
     pub fn describe(&self) -> String {
         // percentages rounded past float noise (0.07 prints 7, not 7.000000000000001)
         let pct = |v: f64| (v * 1e8).round() / 1e6;
         format!(
-            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%",
+            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%{}",
             self.object.name(),
             self.lambda,
             pct(self.sim),
-            pct(self.eta)
+            pct(self.eta),
+            self.hold.map_or(String::new(), |h| format!(
+                "; validation hold over λ 0.5-1.0 ≥ {}%",
+                pct(h)
+            ))
         )
     }
 }

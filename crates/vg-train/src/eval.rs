@@ -28,6 +28,16 @@ pub fn hand_spec(name: &str) -> Result<HandSpec> {
         .spec())
 }
 
+/// The sizes of the validation episodes (`scripts/select_policy.sh`, `vgrasp.validation`, the
+/// hold target's check): never a report's.
+pub const VALIDATION_LAMBDAS: [f64; 6] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+/// The validation episodes' first seed (a report's are 1000-...).
+pub const VALIDATION_SEED: u64 = 2000;
+/// Validation episodes a size.
+pub const VALIDATION_EPISODES: usize = 10;
+/// The validation episodes' placement noise, m (`vgrasp eval`'s default).
+pub const VALIDATION_JITTER: f64 = 0.005;
+
 /// A mesh object's options over what its settings say (`vgrasp`'s `--object-scale`,
 /// `--object-density`, `--object-orientation` and `--object-open`); `None` keeps the setting.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -49,7 +49,9 @@ pub struct TargetCheck {
     pub sim: f64,
     /// η, a fraction; `None` when the five tips were never all in contact.
     pub eta: Option<f64>,
-    /// Both thresholds held.
+    /// The validation hold, a fraction, when the target asks for one ([`TargetConfig::hold`]).
+    pub hold: Option<f64>,
+    /// Every threshold held.
     pub met: bool,
 }
 
@@ -285,11 +287,29 @@ impl Trainer {
             policy: self.ppo.policy(),
         };
         let (s, _) = evaluate(&case, &driver, "target", false)?;
+        let hold = match t.hold {
+            None => None,
+            Some(_) => {
+                let mut held = 0.0;
+                for lambda in crate::eval::VALIDATION_LAMBDAS {
+                    let case = EvalCase {
+                        lambda,
+                        jitter: crate::eval::VALIDATION_JITTER,
+                        episodes: crate::eval::VALIDATION_EPISODES,
+                        seed: crate::eval::VALIDATION_SEED,
+                        ..case
+                    };
+                    held += evaluate(&case, &driver, "target", false)?.0.hold_success;
+                }
+                Some(held / crate::eval::VALIDATION_LAMBDAS.len() as f64)
+            }
+        };
         Ok(TargetCheck {
             step: self.ppo.global_step(),
             sim: s.sim,
             eta: s.eta,
-            met: t.met(s.sim, s.eta),
+            hold,
+            met: t.met(s.sim, s.eta) && t.hold_met(hold),
         })
     }
 
@@ -316,18 +336,26 @@ impl Trainer {
         let every = self.cfg.target.every;
         let due = self.target_on
             && (self.ppo.iteration().is_multiple_of(every) || self.ppo.is_finished());
-        let (sim, eta, met) = if due {
+        let (sim, eta, hold, met) = if due {
             let c = self.check_target()?;
             self.last_check = Some(c);
             if c.met && self.first_met.is_none() {
                 self.first_met = Some((c.step, session_start.elapsed().as_secs_f64()));
             }
-            (c.sim, c.eta.unwrap_or(f64::NAN), f64::from(u8::from(c.met)))
+            (
+                c.sim,
+                c.eta.unwrap_or(f64::NAN),
+                c.hold.unwrap_or(f64::NAN),
+                f64::from(u8::from(c.met)),
+            )
         } else {
-            (f64::NAN, f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         };
         m.push("target/sim", sim);
         m.push("target/eta", eta);
+        if self.cfg.target.hold.is_some() {
+            m.push("target/hold", hold);
+        }
         m.push("target/met", met);
         if let Some(p) = &self.checkpoint {
             self.ppo.save(p)?;
