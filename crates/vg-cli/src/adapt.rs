@@ -55,6 +55,13 @@ pub struct AdaptArgs {
     /// reference holds its grasp for 1 s).
     #[arg(long, default_value_t = AdaptConfig::default().hold_seconds)]
     pub hold: f64,
+    /// Also adapt to the spheres of these size factors (of the base size: training sizes,
+    /// never evaluation cases'), as `0.5,0.75,1.0`, and store each as a size variant: an
+    /// episode then plays the variants blended for its object's size (not the paper's, which
+    /// plays one reference at every size). Each variant is adapted as the main one is, with the
+    /// same settings.
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Vec<f64>,
     /// CMA-ES seed.
     #[arg(long, default_value_t = AdaptConfig::default().seed)]
     pub seed: u64,
@@ -73,32 +80,70 @@ fn gaps(g: &[f64; 5]) -> String {
         .join(" ")
 }
 
+/// A size variant `vgrasp adapt --sizes` made: its size factor, the sphere's diameter and the
+/// adaptation's report.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct VariantReport {
+    /// Size factor λ.
+    pub lambda: f64,
+    /// The sphere's diameter, m (the variant's size).
+    pub size_m: f64,
+    /// What adapting to it did.
+    pub report: AdaptReport,
+}
+
 /// Adapts the reference at `input` to the sphere of `cfg` on `hand` (a name or spec file) and
-/// writes it to `output`, its provenance saying from what (`lambda` is recorded there).
+/// writes it to `output`, its provenance saying from what (`lambda` is recorded there). Each of
+/// `variants` (size factor, sphere radius in m) is adapted the same way to its own sphere and
+/// stored as a size variant of the file.
 pub fn adapt_file(
     input: &Path,
     output: &Path,
     hand: &str,
     lambda: f64,
     cfg: &AdaptConfig,
-) -> Result<AdaptReport> {
+    variants: &[(f64, f64)],
+) -> Result<(AdaptReport, Vec<VariantReport>)> {
     let spec = vg_train::hand_spec(hand)?;
     let reference = Reference::read(input)?;
+    if !reference.sizes.is_empty() {
+        bail!(
+            "{}: already has size variants; adapt the reference they were made from",
+            input.display()
+        );
+    }
     let (motion, report) = adapt_to_sphere(&reference.motion, &spec, cfg)?;
+    let mut made = Vec::new();
+    for &(l, radius) in variants {
+        let (m, r) = adapt_to_sphere(&reference.motion, &spec, &AdaptConfig { radius, ..*cfg })?;
+        made.push((
+            m,
+            VariantReport {
+                lambda: l,
+                size_m: 2.0 * radius,
+                report: r,
+            },
+        ));
+    }
     let mut provenance = reference.provenance.clone();
     if !provenance.is_object() {
         provenance = serde_json::json!({});
     }
+    let reports: Vec<&VariantReport> = made.iter().map(|(_, r)| r).collect();
     provenance["adapted"] = serde_json::json!({
         "from": reference.path.display().to_string(),
         "from_sha256": reference.sha256,
         "hand": hand,
         "lambda": lambda,
         "report": report,
+        "sizes": reports,
     });
-    let file = ReferenceFile::new(&motion, "adapted", provenance);
+    let mut file = ReferenceFile::new(&motion, "adapted", provenance);
+    for (m, r) in &made {
+        file = file.with_size(r.size_m, m);
+    }
     write_atomic(output, file.to_json().as_bytes())?;
-    Ok(report)
+    Ok((report, made.into_iter().map(|(_, r)| r).collect()))
 }
 
 /// The size factor `vgrasp adapt` and `vgrasp learn` adapt to for the run settings `run`: the
@@ -156,12 +201,31 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         arrival_frames: args.arrival_frames,
         hold_seconds: args.hold,
     };
-    let report = adapt_file(&args.input, &args.output, &hand, lambda, &cfg)?;
+    let mut variants = Vec::new();
+    for &l in &args.sizes {
+        if !(l.is_finite() && l > 0.0) {
+            bail!("--sizes: each size factor must be positive, got {l}");
+        }
+        if variants.iter().any(|&(v, _)| v == l) {
+            bail!("--sizes: {l} is given twice");
+        }
+        variants.push((l, sphere_radius(&run, l)));
+    }
+    let (report, sized) = adapt_file(&args.input, &args.output, &hand, lambda, &cfg, &variants)?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        let v = if sized.is_empty() {
+            serde_json::to_value(&report)?
+        } else {
+            serde_json::json!({ "report": report, "sizes": sized })
+        };
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_report(&report, lambda, &hand);
+        for v in &sized {
+            println!("size variant:");
+            print_report(&v.report, v.lambda, &hand);
+        }
         eprintln!("wrote {}", args.output.display());
     }
     Ok(())

@@ -97,6 +97,7 @@ pub fn run(args: &DemoArgs, progress: bool) -> Result<()> {
             env: &lp.config.env,
             hand: "normal",
             reference: &reference,
+            sizes: &[],
             kind,
             lambda: args.lambda,
             jitter: 0.005,

@@ -123,7 +123,7 @@ fn source(args: &ExportArgs) -> Result<Source> {
     let loaded = load_policy(args.episode.run.as_deref(), args.episode.policy.as_deref())?;
     let mut cfg = loaded.config.clone();
     let chosen = loaded.reference(args.reference.as_deref(), args.allow_other_reference)?;
-    let reference = chosen.reference.motion;
+    let reference = chosen.reference;
     let hand = args
         .episode
         .hand

@@ -504,6 +504,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 env: &cfg.env,
                 hand: &cfg.hand,
                 reference: &trainer.reference().motion,
+                sizes: &trainer.reference().sizes,
                 kind,
                 lambda: 0.5 * (lo + hi),
                 jitter: 0.0,
@@ -637,13 +638,14 @@ impl EpisodeArgs {
         &self,
         env: &'a vg_env::EnvConfig,
         hand: &'a str,
-        reference: &'a Motion,
+        reference: &'a vg_train::Reference,
         kind: ObjectKind,
     ) -> EvalCase<'a> {
         EvalCase {
             env,
             hand,
-            reference,
+            reference: &reference.motion,
+            sizes: &reference.sizes,
             kind,
             lambda: self.lambda,
             jitter: self.jitter,
@@ -811,7 +813,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
             chosen.reference.path.display()
         );
     }
-    let reference = &chosen.reference.motion;
+    let (reference, sizes) = (&chosen.reference.motion, chosen.reference.sizes.as_slice());
     let hand = args
         .episode
         .hand
@@ -840,6 +842,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         env: &cfg.env,
         hand: &hand,
         reference,
+        sizes,
         kind,
         lambda: args.episode.lambda,
         jitter: args.episode.jitter,

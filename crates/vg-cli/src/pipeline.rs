@@ -152,12 +152,13 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
             radius: crate::adapt::sphere_radius(&run, lambda),
             ..Default::default()
         };
-        let report = crate::adapt::adapt_file(
+        let (report, _) = crate::adapt::adapt_file(
             &p("reference.json"),
             &p("reference-adapted.json"),
             &run.hand,
             lambda,
             &cfg,
+            &[],
         )?;
         let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         #[allow(clippy::print_stderr)]
@@ -215,6 +216,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
             env: &lp.config.env,
             hand: &lp.config.hand,
             reference: &chosen.reference.motion,
+            sizes: &chosen.reference.sizes,
             kind,
             lambda,
             jitter: 0.005,

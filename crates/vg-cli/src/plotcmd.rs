@@ -131,7 +131,7 @@ fn sweep(a: &SweepArgs) -> Result<()> {
     let mut lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
     let kind = crate::learn::object_kind(&s.object, &s.mesh, &mut lp.config.env)?;
     let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
-    let reference = chosen.reference.motion;
+    let reference = chosen.reference;
     let label = lp.path.display().to_string();
     let driver = lp.driver();
     let base_env = vg_train::baseline_env(&lp.config.env);
@@ -139,7 +139,8 @@ fn sweep(a: &SweepArgs) -> Result<()> {
         let case = |env| EvalCase {
             env,
             hand,
-            reference: &reference,
+            reference: &reference.motion,
+            sizes: &reference.sizes,
             kind,
             lambda,
             jitter: 0.005,
@@ -198,9 +199,14 @@ fn joints(a: &JointsArgs) -> Result<()> {
     let mut lp = load_policy(s.run.as_deref(), s.policy.as_deref())?;
     let kind = crate::learn::object_kind(&s.object, &s.mesh, &mut lp.config.env)?;
     let chosen = lp.reference(s.reference.as_deref(), s.allow_other_reference)?;
-    let reference = chosen.reference.motion;
+    let reference = chosen.reference;
     let hand = a.hand.clone().unwrap_or_else(|| lp.config.hand.clone());
-    let mut env = vg_env::GraspEnv::new(lp.config.env.clone(), hand_spec(&hand)?, &reference)?;
+    let mut env = vg_env::GraspEnv::with_size_variants(
+        lp.config.env.clone(),
+        hand_spec(&hand)?,
+        &reference.motion,
+        &reference.sizes,
+    )?;
     env.set_object(kind, a.lambda)?;
     let driver = lp.driver();
     let run = run_episode(&mut env, &driver, s.seed, true)?;

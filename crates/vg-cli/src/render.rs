@@ -208,8 +208,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     // a policy plays on its own reference; --reference alone is tracked
     let reference = match &loaded {
-        Some(l) => l.reference(None, false)?.reference.motion,
-        None => crate::learn::load_reference(args.reference.as_deref().expect("no policy"))?,
+        Some(l) => l.reference(None, false)?.reference,
+        None => vg_train::Reference::read(args.reference.as_deref().expect("no policy"))?,
     };
     let hand = args
         .episode

@@ -627,6 +627,98 @@ impl Reference {
     }
 }
 
+/// A variant of the reference motion adapted to one object size (`vgrasp adapt --sizes`): with
+/// variants, each episode plays the reference blended for its object's size
+/// ([`GraspEnv::with_size_variants`]). Not the paper's, which plays one reference at every size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SizeVariant {
+    /// The object size it was adapted to, m: λ times the base size (a sphere's diameter, a
+    /// cube's edge, a cylinder's diameter).
+    pub size: f64,
+    /// The motion, degrees: the same frame rate and number of frames as the reference's.
+    pub motion: Motion,
+}
+
+/// The variants of a reference, ready to blend: sorted by size, each with the same frames.
+#[derive(Debug, Clone)]
+struct Variants {
+    /// Sizes, m, strictly increasing.
+    sizes: Vec<f64>,
+    /// Their motions, degrees.
+    motions: Vec<Motion>,
+    kin: Kinematics,
+    /// The size the current `GraspEnv::reference` was blended for, m.
+    current: Option<f64>,
+}
+
+impl Variants {
+    fn new(
+        reference: &Motion,
+        variants: &[SizeVariant],
+        kin: &Kinematics,
+    ) -> Result<Option<Self>, EnvError> {
+        if variants.is_empty() {
+            return Ok(None);
+        }
+        let mut v: Vec<&SizeVariant> = variants.iter().collect();
+        for (i, x) in v.iter().enumerate() {
+            if !(x.size.is_finite() && x.size > 0.0) {
+                return Err(EnvError::Config(format!(
+                    "reference size variant {i}: size must be > 0 m, got {}",
+                    x.size
+                )));
+            }
+            if x.motion.fps != reference.fps || x.motion.len() != reference.len() {
+                return Err(EnvError::Config(format!(
+                    "reference size variant {i} ({} m): {} frames at {} fps, where the reference \
+                     has {} at {} fps (variants must share the reference's frames)",
+                    x.size,
+                    x.motion.len(),
+                    x.motion.fps,
+                    reference.len(),
+                    reference.fps
+                )));
+            }
+        }
+        v.sort_by(|a, b| a.size.total_cmp(&b.size));
+        if let Some(w) = v.windows(2).find(|w| w[0].size == w[1].size) {
+            return Err(EnvError::Config(format!(
+                "reference size variants: two are for the same size, {} m",
+                w[0].size
+            )));
+        }
+        Ok(Some(Variants {
+            sizes: v.iter().map(|x| x.size).collect(),
+            motions: v.iter().map(|x| x.motion.clone()).collect(),
+            kin: kin.clone(),
+            current: None,
+        }))
+    }
+
+    /// The motion for an object of `size` m: the two variants around it blended linearly
+    /// frame by frame and joint by joint, clamped to the smallest and largest (no
+    /// extrapolation).
+    fn blend(&self, size: f64) -> Motion {
+        let s = self.sizes.as_slice();
+        let n = s.len();
+        if n == 1 {
+            return self.motions[0].clone();
+        }
+        let x = size.clamp(s[0], s[n - 1]);
+        // the first variant above x, within 1..n
+        let i = s.partition_point(|&v| v <= x).clamp(1, n - 1);
+        let (a, b) = (&self.motions[i - 1], &self.motions[i]);
+        let w = (x - s[i - 1]) / (s[i] - s[i - 1]);
+        let frames = a
+            .frames
+            .iter()
+            .zip(&b.frames)
+            .map(|(fa, fb)| std::array::from_fn(|j| fa[j] + w * (fb[j] - fa[j])))
+            .collect();
+        Motion { fps: a.fps, frames }
+    }
+}
+
 fn flexion(a: &[f64; NUM_JOINTS]) -> f64 {
     (0..NUM_JOINTS).filter(|j| j % 4 != 1).map(|j| a[j]).sum()
 }
@@ -697,6 +789,9 @@ pub struct GraspEnv {
     cfg: EnvConfig,
     spec: HandSpec,
     reference: Reference,
+    /// The reference's size variants, when it has them: `reference` is blended from them for
+    /// each episode's object size.
+    variants: Option<Variants>,
     palm_pose: Isometry3<f64>,
     rng: rand_pcg::Pcg64Mcg,
     scene: Option<Scene>,
@@ -733,8 +828,24 @@ pub struct GraspEnv {
 impl GraspEnv {
     /// An environment for `reference` (degrees) on the hand `spec`.
     pub fn new(cfg: EnvConfig, spec: HandSpec, reference: &Motion) -> Result<Self, EnvError> {
+        Self::with_size_variants(cfg, spec, reference, &[])
+    }
+
+    /// An environment for `reference` with variants of it adapted to object sizes (not the
+    /// paper's): each reset blends the two variants around its object's size (λ times the base
+    /// size) linearly, joint by joint, clamped to the smallest and the largest, and the episode
+    /// plays that blend: the feedforward, the reward's reference terms, Sim and the object's
+    /// placement (the blend's grasp) all follow it. `reference` itself is played where
+    /// `variants` is empty. Every variant must have the reference's frames and rate.
+    pub fn with_size_variants(
+        cfg: EnvConfig,
+        spec: HandSpec,
+        reference: &Motion,
+        variants: &[SizeVariant],
+    ) -> Result<Self, EnvError> {
         cfg.validate()?;
         let kin = Kinematics::new(&spec).map_err(|e| EnvError::Config(format!("hand: {e}")))?;
+        let variants = Variants::new(reference, variants, &kin)?;
         let reference = Reference::new(reference, &kin, cfg.control_hz)?;
         // palmar side down: rotate half a turn about X
         let palm_pose = Isometry3::from_parts(
@@ -761,6 +872,7 @@ impl GraspEnv {
             cfg,
             spec,
             reference,
+            variants,
             palm_pose,
             rng: rand_pcg::Pcg64Mcg::seed_from_u64(0),
             scene: None,
@@ -819,6 +931,8 @@ impl GraspEnv {
         } else {
             lo
         };
+        self.blend_reference();
+        let o = &self.cfg.object;
         let n = o.position_noise;
         self.offset = if n > 0.0 {
             Vector3::from_fn(|_, _| self.rng.random_range(-n..=n))
@@ -846,6 +960,31 @@ impl GraspEnv {
         };
         self.write_obs(&measured);
         &self.obs[..self.cfg.obs_dim()]
+    }
+
+    /// With size variants, makes `reference` the blend for this episode's object size.
+    fn blend_reference(&mut self) {
+        let size = self.object_size();
+        let Some(v) = self.variants.as_mut() else {
+            return;
+        };
+        if v.current == Some(size) {
+            return;
+        }
+        let motion = v.blend(size);
+        self.reference = Reference::new(&motion, &v.kin, self.cfg.control_hz)
+            .expect("the variants were checked to share the reference's frames");
+        v.current = Some(size);
+    }
+
+    /// The reference motion this episode plays, degrees at the control rate: the reference,
+    /// or its blend for the object's size when it has size variants.
+    pub fn episode_reference(&self) -> Vec<[f64; NUM_JOINTS]> {
+        self.reference
+            .angles
+            .iter()
+            .map(|a| a.map(f64::to_degrees))
+            .collect()
     }
 
     /// The object's size at λ = 1, m: the base size, or the mesh's largest extent.

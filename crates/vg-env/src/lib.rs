@@ -37,7 +37,8 @@ pub use check::{check_env, check_pool};
 pub use env::{
     ACT_DIM, ACT_DIM_MAX, ActionMode, EnvConfig, EpisodeInfo, GraspEnv, HOLD_MAX_DISPLACEMENT,
     HOLD_MAX_SPEED, HOLD_SECONDS, HoldGrip, HoldResult, OBS_DIM, OBS_DIM_MAX, OBS_DIM_OBJECT,
-    OBS_DIM_TIPS, OBS_DIM_WRIST, ObservationSet, Step, StepInfo, WRIST_DIM, WristConfig, WristMode,
+    OBS_DIM_TIPS, OBS_DIM_WRIST, ObservationSet, SizeVariant, Step, StepInfo, WRIST_DIM,
+    WristConfig, WristMode,
 };
 pub use objects::{ObjectConfig, ObjectKind, PalmAxis};
 pub use pool::{AutoresetMode, EnvPool};

@@ -13,7 +13,7 @@ use vg_filter::Motion;
 use vg_hand::HandSpec;
 
 use crate::EnvError;
-use crate::env::{ACT_DIM_MAX, EnvConfig, GraspEnv, StepInfo};
+use crate::env::{ACT_DIM_MAX, EnvConfig, GraspEnv, SizeVariant, StepInfo};
 
 /// What happens when an episode ends inside [`EnvPool::step`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -63,11 +63,24 @@ impl EnvPool {
         spec: &HandSpec,
         reference: &Motion,
     ) -> Result<Self, EnvError> {
+        Self::with_size_variants(n, threads, cfg, spec, reference, &[])
+    }
+
+    /// A pool whose environments play `reference` blended for each episode's object size from
+    /// `variants` ([`GraspEnv::with_size_variants`]).
+    pub fn with_size_variants(
+        n: usize,
+        threads: usize,
+        cfg: &EnvConfig,
+        spec: &HandSpec,
+        reference: &Motion,
+        variants: &[SizeVariant],
+    ) -> Result<Self, EnvError> {
         if n == 0 {
             return Err(EnvError::Config("env.num-envs: must be at least 1".into()));
         }
         let envs = (0..n)
-            .map(|_| GraspEnv::new(cfg.clone(), spec.clone(), reference))
+            .map(|_| GraspEnv::with_size_variants(cfg.clone(), spec.clone(), reference, variants))
             .collect::<Result<Vec<_>, _>>()?;
         let threads = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -892,3 +892,81 @@ fn pools_pass_check_pool_on_two_threads() {
         vg_env::check_pool(&mut pool, 11).unwrap_or_else(|e| panic!("{wrist:?}: {e}"));
     }
 }
+
+/// A reference with size variants plays, at each episode's object size, the two variants around
+/// it blended, clamped to the smallest and largest; variants that do not share the reference's
+/// frames are refused.
+#[test]
+fn size_variants_are_blended_for_each_episodes_object() {
+    use vg_env::SizeVariant;
+    let reference = reference();
+    let shifted = |d: f64| {
+        let frames = reference.frames.iter().map(|f| f.map(|a| a + d)).collect();
+        Motion::new(reference.fps, frames).unwrap()
+    };
+    // variants for the 4 cm and the 8 cm sphere (λ 0.5 and 1 of the default 8 cm base size)
+    let variants = [
+        SizeVariant {
+            size: 0.08,
+            motion: shifted(4.0),
+        },
+        SizeVariant {
+            size: 0.04,
+            motion: shifted(-2.0),
+        },
+    ];
+    let mut env = GraspEnv::with_size_variants(
+        EnvConfig::default(),
+        HandSpec::default(),
+        &reference,
+        &variants,
+    )
+    .unwrap();
+    let played = |env: &mut GraspEnv, lambda: f64| {
+        env.set_object(ObjectKind::Sphere, lambda).unwrap();
+        env.reset(Some(1));
+        let r = env.episode_reference();
+        // the offset from the reference, sampled at a frame the resampling keeps exactly
+        r[10][3] - reference.frames[10][3]
+    };
+    for (lambda, want) in [
+        (0.5, -2.0),
+        (1.0, 4.0),
+        (0.75, 1.0),
+        (0.3, -2.0),
+        (1.2, 4.0),
+    ] {
+        let got = played(&mut env, lambda);
+        assert!(
+            (got - want).abs() < 1e-9,
+            "λ {lambda}: offset {got}, want {want}"
+        );
+    }
+    // the environment follows the variant's frames: the hand starts at its first frame
+    env.set_object(ObjectKind::Sphere, 1.0).unwrap();
+    env.reset(Some(1));
+    let (sim, r) = env.joint_angles().unwrap();
+    let start = shifted(4.0).frames[0];
+    assert!((r[3].to_degrees() - start[3]).abs() < 1e-6);
+    assert!(
+        (sim[3].to_degrees() - start[3]).abs() < 0.5,
+        "{} against {}",
+        sim[3].to_degrees(),
+        start[3]
+    );
+
+    let short = Motion::new(reference.fps, reference.frames[..20].to_vec()).unwrap();
+    let e = GraspEnv::with_size_variants(
+        EnvConfig::default(),
+        HandSpec::default(),
+        &reference,
+        &[SizeVariant {
+            size: 0.05,
+            motion: short,
+        }],
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(e.contains("variant 0") && e.contains("20 frames"), "{e}");
+}

@@ -16,6 +16,10 @@
 //! * `frames`: N rows of the 20 angles in `joints` order, degrees.
 //! * `stage`: which reconstruction stage wrote it: `raw`, `filtered`, `optimized` or `final`.
 //! * `provenance`: free-form JSON describing how the file was made; readers ignore it.
+//! * `sizes` (optional, `vgrasp adapt --sizes`): variants of `frames` adapted to object sizes,
+//!   `[{"size_m": 0.04, "frames": [[20 numbers], ...]}, ...]`, each with as many frames as
+//!   `frames`; `size_m` is the object's size (a sphere's diameter). An environment blends them
+//!   for each episode's object (`vg_env::GraspEnv::with_size_variants`).
 //!
 //! A change that breaks readers bumps `version`; readers reject versions they do not know.
 
@@ -53,6 +57,18 @@ pub struct ReferenceFile {
     /// How the file was made.
     #[serde(default)]
     pub provenance: serde_json::Value,
+    /// Variants of `frames` adapted to object sizes; usually none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sizes: Vec<SizeFrames>,
+}
+
+/// A variant of a reference file's frames adapted to one object size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SizeFrames {
+    /// The object's size, m (a sphere's diameter).
+    pub size_m: f64,
+    /// The angles, degrees, one row per frame of the file's `frames`.
+    pub frames: Vec<Vec<f64>>,
 }
 
 impl ReferenceFile {
@@ -67,7 +83,18 @@ impl ReferenceFile {
             joints: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
             frames: motion.frames.iter().map(|f| f.to_vec()).collect(),
             provenance,
+            sizes: Vec::new(),
         }
+    }
+
+    /// Adds a variant of the frames adapted to an object of `size_m` (its frames must be as
+    /// many as the file's; [`ReferenceFile::parse`] checks it on reading).
+    pub fn with_size(mut self, size_m: f64, motion: &Motion) -> Self {
+        self.sizes.push(SizeFrames {
+            size_m,
+            frames: motion.frames.iter().map(|f| f.to_vec()).collect(),
+        });
+        self
     }
 
     /// Parses and validates a reference file's text.
@@ -117,7 +144,63 @@ impl ReferenceFile {
             }
         }
         r.motion(path)?;
+        for (i, v) in r.sizes.iter().enumerate() {
+            let at = format!("sizes[{i}]");
+            if !(v.size_m.is_finite() && v.size_m > 0.0) {
+                return Err(FilterError::parse(
+                    path,
+                    format!("{at}.size_m"),
+                    format!("must be a size > 0 m, found {}", v.size_m),
+                ));
+            }
+            if v.frames.len() != r.frames.len() {
+                return Err(FilterError::parse(
+                    path,
+                    format!("{at}.frames"),
+                    format!(
+                        "{} frames, where \"frames\" has {}",
+                        v.frames.len(),
+                        r.frames.len()
+                    ),
+                ));
+            }
+            if let Some(t) = v.frames.iter().position(|f| f.len() != NUM_JOINTS) {
+                return Err(FilterError::parse(
+                    path,
+                    format!("{at}.frames, frame {t}"),
+                    format!("expected {NUM_JOINTS} values, found {}", v.frames[t].len()),
+                ));
+            }
+            if r.sizes[..i].iter().any(|w| w.size_m == v.size_m) {
+                return Err(FilterError::parse(
+                    path,
+                    format!("{at}.size_m"),
+                    format!("a second variant for {} m", v.size_m),
+                ));
+            }
+        }
+        r.size_variants(path)?;
         Ok(r)
+    }
+
+    /// The size variants in this file: each object size (m) with its motion.
+    pub fn size_variants(&self, path: &Path) -> Result<Vec<(f64, Motion)>, FilterError> {
+        self.sizes
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let frames = v
+                    .frames
+                    .iter()
+                    .map(|f| std::array::from_fn(|j| f[j]))
+                    .collect();
+                Motion::new(self.fps, frames)
+                    .map(|m| (v.size_m, m))
+                    .map_err(|e| {
+                        FilterError::parse(path, format!("sizes[{i}].frames"), e.to_string())
+                    })
+            })
+            .collect()
     }
 
     /// Reads and validates a reference file.
@@ -140,23 +223,44 @@ impl ReferenceFile {
     pub fn to_json(&self) -> String {
         let mut head = self.clone();
         head.frames = Vec::new();
+        head.sizes = Vec::new();
         let mut v = serde_json::to_value(&head).expect("serialisable");
         v.as_object_mut().expect("object").remove("frames");
         let mut s = serde_json::to_string_pretty(&v).expect("serialisable");
         s.pop(); // the closing brace
         s.push_str(",\n  \"frames\": [\n");
-        for (t, f) in self.frames.iter().enumerate() {
-            let row: Vec<String> = f.iter().map(|v| format!("{v:.4}")).collect();
-            s.push_str("    [");
-            s.push_str(&row.join(", "));
-            s.push_str(if t + 1 < self.frames.len() {
-                "],\n"
-            } else {
-                "]\n"
-            });
+        write_rows(&mut s, &self.frames, "    ");
+        s.push_str("  ]");
+        if !self.sizes.is_empty() {
+            s.push_str(",\n  \"sizes\": [\n");
+            for (i, v) in self.sizes.iter().enumerate() {
+                s.push_str(&format!(
+                    "    {{\n      \"size_m\": {},\n      \"frames\": [\n",
+                    serde_json::to_string(&v.size_m).expect("a finite size")
+                ));
+                write_rows(&mut s, &v.frames, "        ");
+                s.push_str("      ]\n    }");
+                s.push_str(if i + 1 < self.sizes.len() {
+                    ",\n"
+                } else {
+                    "\n"
+                });
+            }
+            s.push_str("  ]");
         }
-        s.push_str("  ]\n}\n");
+        s.push_str("\n}\n");
         s
+    }
+}
+
+/// Appends `rows` to `s`, one a line, each indented by `indent`.
+fn write_rows(s: &mut String, rows: &[Vec<f64>], indent: &str) {
+    for (t, f) in rows.iter().enumerate() {
+        let row: Vec<String> = f.iter().map(|v| format!("{v:.4}")).collect();
+        s.push_str(indent);
+        s.push('[');
+        s.push_str(&row.join(", "));
+        s.push_str(if t + 1 < rows.len() { "],\n" } else { "]\n" });
     }
 }
 
@@ -183,5 +287,36 @@ mod tests {
                 .to_string()
                 .contains("version 9")
         );
+        assert!(!text.contains("sizes"), "no variants, no field");
+    }
+
+    #[test]
+    fn size_variants_roundtrip_and_are_checked() {
+        let m = Motion::new(30.0, vec![[1.5; NUM_JOINTS]; 3]).unwrap();
+        let v = Motion::new(30.0, vec![[2.25; NUM_JOINTS]; 3]).unwrap();
+        let r = ReferenceFile::new(&m, "adapted", serde_json::Value::Null).with_size(0.04, &v);
+        let text = r.to_json();
+        let back = ReferenceFile::parse(&text, Path::new("r.json")).unwrap();
+        assert_eq!(back.motion(Path::new("r.json")).unwrap(), m);
+        assert_eq!(
+            back.size_variants(Path::new("r.json")).unwrap(),
+            vec![(0.04, v.clone())]
+        );
+        let short = Motion::new(30.0, vec![[2.25; NUM_JOINTS]; 2]).unwrap();
+        let bad = ReferenceFile::new(&m, "adapted", serde_json::Value::Null)
+            .with_size(0.04, &short)
+            .to_json();
+        let e = ReferenceFile::parse(&bad, Path::new("r.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("r.json") && e.contains("sizes[0].frames") && e.contains("2 frames"),
+            "{e}"
+        );
+        let bad = text.replace("\"size_m\": 0.04", "\"size_m\": -1.0");
+        let e = ReferenceFile::parse(&bad, Path::new("r.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sizes[0].size_m"), "{e}");
     }
 }

@@ -45,6 +45,8 @@ struct Settings {
     hand: String,
     spec: HandSpec,
     reference: Motion,
+    /// The reference's size variants (none in most files).
+    sizes: Vec<vg_env::SizeVariant>,
 }
 
 /// The `hand` and `[env]` of a run-config TOML; other sections are `vgrasp train`'s.
@@ -128,11 +130,18 @@ fn settings(
     let reference = file
         .motion(Path::new(&path))
         .map_err(|e| value_error("reference", e))?;
+    let sizes = file
+        .size_variants(Path::new(&path))
+        .map_err(|e| value_error("reference", e))?
+        .into_iter()
+        .map(|(size, motion)| vg_env::SizeVariant { size, motion })
+        .collect();
     Ok(Settings {
         cfg,
         hand: hand_name,
         spec,
         reference,
+        sizes,
     })
 }
 
@@ -268,7 +277,8 @@ impl Env {
     ) -> PyResult<Self> {
         let s = settings(reference, object, lambda_range, hand, config)?;
         let n = s.cfg.act_dim();
-        let env = GraspEnv::new(s.cfg, s.spec, &s.reference).map_err(env_error)?;
+        let env = GraspEnv::with_size_variants(s.cfg, s.spec, &s.reference, &s.sizes)
+            .map_err(env_error)?;
         Ok(Env {
             env,
             action: vec![0.0; n],
@@ -435,12 +445,13 @@ impl VectorEnv {
             return Err(PyValueError::new_err("num_envs: must be at least 1"));
         }
         let s = settings(reference, object, lambda_range, hand, config)?;
-        let pool = EnvPool::new(
+        let pool = EnvPool::with_size_variants(
             num_envs,
             threads.unwrap_or(0),
             &s.cfg,
             &s.spec,
             &s.reference,
+            &s.sizes,
         )
         .map_err(env_error)?;
         Ok(VectorEnv {
@@ -565,7 +576,8 @@ fn rollout<'py>(
         )));
     }
     let unit = actions.as_slice().map_err(|e| value_error("actions", e))?;
-    let mut env = GraspEnv::new(s.cfg.clone(), s.spec, &s.reference).map_err(env_error)?;
+    let mut env = GraspEnv::with_size_variants(s.cfg.clone(), s.spec, &s.reference, &s.sizes)
+        .map_err(env_error)?;
     let mut out = env.reset(Some(seed)).to_vec();
     let od = env.obs_dim();
     let mut act = vec![0.0f64; ad];
@@ -632,6 +644,7 @@ fn evaluate<'py>(
         env,
         hand: &s.hand,
         reference: &s.reference,
+        sizes: &s.sizes,
         kind,
         lambda: lambda_,
         jitter,

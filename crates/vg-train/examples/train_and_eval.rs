@@ -57,6 +57,7 @@ fn main() -> Result<()> {
         env,
         hand: &cfg.hand,
         reference: &trainer.reference().motion,
+        sizes: &trainer.reference().sizes,
         kind: ObjectKind::Sphere,
         lambda: 0.75,
         jitter: 0.005,

@@ -261,6 +261,8 @@ pub struct EvalCase<'a> {
     pub hand: &'a str,
     /// The reference motion.
     pub reference: &'a Motion,
+    /// Its size variants ([`crate::Reference::sizes`]; empty for none).
+    pub sizes: &'a [vg_env::SizeVariant],
     /// Object.
     pub kind: ObjectKind,
     /// Size factor.
@@ -285,7 +287,7 @@ pub fn evaluate(
     env_cfg.object.position_noise = case.jitter;
     env_cfg.object.validate()?;
     let spec = hand_spec(case.hand)?;
-    let mut env = GraspEnv::new(env_cfg, spec, case.reference)?;
+    let mut env = GraspEnv::with_size_variants(env_cfg, spec, case.reference, case.sizes)?;
     env.set_object(case.kind, case.lambda)?;
     let (mut out, mut recorded) = (Vec::new(), Vec::new());
     let mut hold_info = None;

@@ -429,7 +429,7 @@ pub fn paper(
     for (_, lp) in &seed_policies {
         lp.ensure_trained_on(&chosen)?;
     }
-    let reference = &chosen.motion;
+    let (reference, sizes) = (&chosen.motion, chosen.sizes.as_slice());
 
     // the policy's environment, with a mesh object in place of its objects when one is given
     let env_for = |lp: &LoadedPolicy, mesh: Option<&Path>| -> Result<vg_env::EnvConfig> {
@@ -448,6 +448,7 @@ pub fn paper(
                 env: &env,
                 hand,
                 reference,
+                sizes,
                 kind,
                 lambda,
                 jitter,
@@ -474,6 +475,7 @@ pub fn paper(
             env: &env,
             hand,
             reference,
+            sizes,
             kind,
             lambda,
             jitter: s.jitter,

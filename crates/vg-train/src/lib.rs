@@ -33,6 +33,7 @@
 //!     env: &cfg.env,
 //!     hand: &cfg.hand,
 //!     reference: &trainer.reference().motion,
+//!     sizes: &trainer.reference().sizes,
 //!     kind: vg_env::ObjectKind::Sphere,
 //!     lambda: 0.75,
 //!     jitter: 0.005,

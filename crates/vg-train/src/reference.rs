@@ -32,6 +32,9 @@ pub struct Reference {
     pub bytes: Vec<u8>,
     /// The motion.
     pub motion: Motion,
+    /// Its variants adapted to object sizes (`vgrasp adapt --sizes`; usually none): the
+    /// environment blends them for each episode's object ([`vg_env::GraspEnv::with_size_variants`]).
+    pub sizes: Vec<vg_env::SizeVariant>,
     /// How the file was made (its `provenance`: the input, and what the recording gave beside
     /// the angles, such as `hand_fit` and `input.details.object_track`).
     pub provenance: serde_json::Value,
@@ -51,7 +54,13 @@ impl Reference {
             .with_context(|| format!("{}: not UTF-8 text", path.display()))?;
         let file = ReferenceFile::parse(text, &path)?;
         let motion = file.motion(&path)?;
+        let sizes = file
+            .size_variants(&path)?
+            .into_iter()
+            .map(|(size, motion)| vg_env::SizeVariant { size, motion })
+            .collect();
         Ok(Reference {
+            sizes,
             sha256: crate::util::sha256_hex(&bytes),
             path,
             bytes,

@@ -174,7 +174,14 @@ impl Trainer {
     }
 
     fn pool(cfg: &RunConfig, hand: &HandSpec, reference: &Reference) -> Result<PoolEnv> {
-        let pool = EnvPool::new(cfg.agents, cfg.threads, &cfg.env, hand, &reference.motion)?;
+        let pool = EnvPool::with_size_variants(
+            cfg.agents,
+            cfg.threads,
+            &cfg.env,
+            hand,
+            &reference.motion,
+            &reference.sizes,
+        )?;
         Ok(PoolEnv::new(pool, &cfg.env))
     }
 
@@ -277,6 +284,7 @@ impl Trainer {
             env: &self.cfg.env,
             hand: &self.cfg.hand,
             reference: &self.reference.motion,
+            sizes: &self.reference.sizes,
             kind: t.object,
             lambda: t.lambda,
             jitter: 0.0,

@@ -153,6 +153,7 @@ fn a_hold_target_checks_the_validation_episodes() {
             env: &cfg.env,
             hand: &cfg.hand,
             reference: &t.reference().motion,
+            sizes: &t.reference().sizes,
             kind: cfg.target.object,
             lambda,
             jitter: VALIDATION_JITTER,
