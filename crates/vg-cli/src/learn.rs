@@ -427,7 +427,7 @@ impl MetricsSink for ProgressSink {
         self.bar.set_position(p.global_step);
         let target_msg = p.last_check.map_or(String::new(), |c| {
             format!(
-                " | target Sim {:.1}% eta {}{}{}",
+                " | target Sim {:.1}% eta {}{}{}{}",
                 100.0 * c.sim,
                 c.eta.map_or("– (no grasp)".to_string(), |e| format!(
                     "{:.2}%",
@@ -435,6 +435,8 @@ impl MetricsSink for ProgressSink {
                 )),
                 c.hold
                     .map_or(String::new(), |h| format!(" hold {:.0}%", 100.0 * h)),
+                c.eta_vs_baseline
+                    .map_or(String::new(), |r| format!(" eta/baseline {:.2}", r)),
                 if p.first_met.is_some() { " (met)" } else { "" }
             )
         });
@@ -542,7 +544,7 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 target.describe()
             ),
             (None, Some(c)) => eprintln!(
-                "target ({}) not met; the last check gave Sim {:.2}%, η {}{}",
+                "target ({}) not met; the last check gave Sim {:.2}%, η {}{}{}",
                 target.describe(),
                 100.0 * c.sim,
                 c.eta.map_or(
@@ -552,6 +554,10 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 c.hold.map_or(String::new(), |h| format!(
                     ", validation hold {:.1}%",
                     100.0 * h
+                )),
+                c.eta_vs_baseline.map_or(String::new(), |r| format!(
+                    ", validation η {:.2} of the baseline's",
+                    r
                 ))
             ),
             (None, None) => {

@@ -53,11 +53,30 @@ pub struct TargetConfig {
     /// their hold tests.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hold: Option<f64>,
+    /// The validation η to reach as well, as a fraction of the no-learning baseline's on the
+    /// same validation episodes (0.5: at most half of it), with a grasp rate at least the
+    /// baseline's; unset (the default), none is checked. η and the grasp rate pool the
+    /// validation episodes of [`TargetConfig::hold`] (λ 0.5-1.0, 5 mm placement noise, seeds
+    /// 2000-2009); the baseline plays them once, when the first check is made.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eta_vs_baseline: Option<f64>,
     /// sha256 of the reference motion these thresholds are set for: training on another
     /// reference checks no target (and says so). Unset: the thresholds apply to any reference.
     /// The bundled settings set it to the bundled sphere grasp's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference_sha256: Option<String>,
+}
+
+/// The validation episodes' figures (λ 0.5-1.0 of the target's object, 5 mm placement noise,
+/// seeds 2000-2009), pooled over the sizes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Validation {
+    /// Hold-test successes, a fraction.
+    pub hold: f64,
+    /// η over the episodes that grasped; `None` when none did.
+    pub eta: Option<f64>,
+    /// Episodes that grasped (all five tips in contact at once), a fraction.
+    pub grasp_rate: f64,
 }
 
 impl Default for TargetConfig {
@@ -69,6 +88,7 @@ impl Default for TargetConfig {
             sim: 0.86,
             eta: 0.015,
             hold: None,
+            eta_vs_baseline: None,
             reference_sha256: None,
         }
     }
@@ -91,6 +111,11 @@ impl TargetConfig {
         {
             bail!("target.hold: must be a fraction in [0, 1], got {h}");
         }
+        if let Some(r) = self.eta_vs_baseline
+            && !(r.is_finite() && r > 0.0)
+        {
+            bail!("target.eta-vs-baseline: must be > 0, got {r}");
+        }
         Ok(())
     }
 
@@ -111,12 +136,31 @@ impl TargetConfig {
         self.hold.is_none_or(|want| hold.is_some_and(|h| h >= want))
     }
 
+    /// Whether the validation figures `ours` meet [`TargetConfig::eta_vs_baseline`] against the
+    /// baseline's `base` (always, when it is not asked for): η at most that share of the
+    /// baseline's, and a grasp rate at least its. Never met without a grasp; a baseline that
+    /// never grasps leaves only the grasp rate to beat.
+    pub fn eta_met(&self, ours: Option<&Validation>, base: Option<&Validation>) -> bool {
+        let Some(r) = self.eta_vs_baseline else {
+            return true;
+        };
+        let (Some(o), Some(b)) = (ours, base) else {
+            return false;
+        };
+        let eta_ok = match (o.eta, b.eta) {
+            (Some(e), Some(be)) => e <= r * be,
+            (Some(_), None) => true,
+            (None, _) => false,
+        };
+        eta_ok && o.grasp_rate >= b.grasp_rate
+    }
+
     /// One line naming the case and the thresholds.
     pub fn describe(&self) -> String {
         // percentages rounded past float noise (0.07 prints 7, not 7.000000000000001)
         let pct = |v: f64| (v * 1e8).round() / 1e6;
         format!(
-            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%{}",
+            "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%{}{}",
             self.object.name(),
             self.lambda,
             pct(self.sim),
@@ -124,6 +168,10 @@ impl TargetConfig {
             self.hold.map_or(String::new(), |h| format!(
                 "; validation hold over λ 0.5-1.0 ≥ {}%",
                 pct(h)
+            )),
+            self.eta_vs_baseline.map_or(String::new(), |r| format!(
+                "; validation η ≤ {}% of the no-learning baseline's, grasp rate ≥ its",
+                pct(r)
             ))
         )
     }

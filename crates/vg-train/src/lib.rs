@@ -77,7 +77,7 @@ pub use reference::{ChosenReference, PolicyMeta, Reference};
 #[cfg(feature = "ppo")]
 pub use adapter::PoolEnv;
 #[cfg(feature = "ppo")]
-pub use config::{RunConfig, TargetConfig};
+pub use config::{RunConfig, TargetConfig, Validation};
 #[cfg(feature = "ppo")]
 pub use policy::{LoadedPolicy, load_policy};
 #[cfg(feature = "ppo")]

@@ -13,7 +13,7 @@ use vg_hand::HandSpec;
 use vg_ppo::{EnvDims, Metrics, Policy, Ppo};
 
 use crate::adapter::PoolEnv;
-use crate::config::{RunConfig, TargetConfig};
+use crate::config::{RunConfig, TargetConfig, Validation};
 use crate::episode::Driver;
 use crate::eval::{EvalCase, evaluate};
 use crate::reference::{PolicyMeta, Reference, short};
@@ -51,6 +51,10 @@ pub struct TargetCheck {
     pub eta: Option<f64>,
     /// The validation hold, a fraction, when the target asks for one ([`TargetConfig::hold`]).
     pub hold: Option<f64>,
+    /// The validation η over the no-learning baseline's on the same episodes, when the target
+    /// asks for it ([`TargetConfig::eta_vs_baseline`]); `None` as well when either never
+    /// grasped.
+    pub eta_vs_baseline: Option<f64>,
     /// Every threshold held.
     pub met: bool,
 }
@@ -120,6 +124,8 @@ pub struct Trainer {
     checkpoint: Option<PathBuf>,
     last_check: Option<TargetCheck>,
     first_met: Option<(u64, f64)>,
+    /// The no-learning baseline's validation figures, played at the first check that needs them.
+    baseline_validation: std::sync::OnceLock<Validation>,
 }
 
 impl Trainer {
@@ -207,6 +213,7 @@ impl Trainer {
             checkpoint: None,
             last_check: None,
             first_met: None,
+            baseline_validation: std::sync::OnceLock::new(),
         }
     }
 
@@ -295,30 +302,41 @@ impl Trainer {
             policy: self.ppo.policy(),
         };
         let (s, _) = evaluate(&case, &driver, "target", false)?;
-        let hold = match t.hold {
+        let wanted = t.hold.is_some() || t.eta_vs_baseline.is_some();
+        let ours = if wanted {
+            Some(validate(&case, &driver)?)
+        } else {
+            None
+        };
+        let base = match t.eta_vs_baseline {
             None => None,
-            Some(_) => {
-                let mut held = 0.0;
-                for lambda in crate::eval::VALIDATION_LAMBDAS {
-                    let case = EvalCase {
-                        lambda,
-                        jitter: crate::eval::VALIDATION_JITTER,
-                        episodes: crate::eval::VALIDATION_EPISODES,
-                        seed: crate::eval::VALIDATION_SEED,
-                        ..case
-                    };
-                    held += evaluate(&case, &driver, "target", false)?.0.hold_success;
+            Some(_) => Some(match self.baseline_validation.get() {
+                Some(v) => *v,
+                None => {
+                    let env = crate::baseline_env(case.env);
+                    let v = validate(&EvalCase { env: &env, ..case }, &Driver::Zero)?;
+                    *self.baseline_validation.get_or_init(|| v)
                 }
-                Some(held / crate::eval::VALIDATION_LAMBDAS.len() as f64)
-            }
+            }),
+        };
+        let hold = t.hold.and(ours.map(|v| v.hold));
+        let eta_vs_baseline = match (ours.and_then(|v| v.eta), base.and_then(|b| b.eta)) {
+            (Some(e), Some(b)) if b > 0.0 => Some(e / b),
+            _ => None,
         };
         Ok(TargetCheck {
             step: self.ppo.global_step(),
             sim: s.sim,
             eta: s.eta,
             hold,
-            met: t.met(s.sim, s.eta) && t.hold_met(hold),
+            eta_vs_baseline,
+            met: t.met(s.sim, s.eta) && t.hold_met(hold) && t.eta_met(ours.as_ref(), base.as_ref()),
         })
+    }
+
+    /// The no-learning baseline's validation figures, once a target check has played them.
+    pub fn baseline_validation(&self) -> Option<Validation> {
+        self.baseline_validation.get().copied()
     }
 
     /// One PPO iteration (collect, update), the metrics of the episodes that ended in it, the
@@ -353,16 +371,23 @@ impl Trainer {
             (
                 c.sim,
                 c.eta.unwrap_or(f64::NAN),
-                c.hold.unwrap_or(f64::NAN),
+                (
+                    c.hold.unwrap_or(f64::NAN),
+                    c.eta_vs_baseline.unwrap_or(f64::NAN),
+                ),
                 f64::from(u8::from(c.met)),
             )
         } else {
-            (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
+            (f64::NAN, f64::NAN, (f64::NAN, f64::NAN), f64::NAN)
         };
+        let (hold, eta_ratio) = hold;
         m.push("target/sim", sim);
         m.push("target/eta", eta);
         if self.cfg.target.hold.is_some() {
             m.push("target/hold", hold);
+        }
+        if self.cfg.target.eta_vs_baseline.is_some() {
+            m.push("target/eta_vs_baseline", eta_ratio);
         }
         m.push("target/met", met);
         if let Some(p) = &self.checkpoint {
@@ -411,4 +436,33 @@ impl Trainer {
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+/// The validation episodes of `case`'s object ([`crate::eval::VALIDATION_LAMBDAS`], 5 mm
+/// placement noise, seeds 2000-2009) driven by `driver`, pooled over the sizes.
+fn validate(case: &EvalCase<'_>, driver: &Driver<'_>) -> Result<Validation> {
+    let (mut held, mut grasped, mut eta_sum, mut n) = (0usize, 0usize, 0.0, 0usize);
+    for lambda in crate::eval::VALIDATION_LAMBDAS {
+        let case = EvalCase {
+            lambda,
+            jitter: crate::eval::VALIDATION_JITTER,
+            episodes: crate::eval::VALIDATION_EPISODES,
+            seed: crate::eval::VALIDATION_SEED,
+            ..*case
+        };
+        for e in evaluate(&case, driver, "validation", false)?.0.per_episode {
+            n += 1;
+            held += usize::from(e.hold_success);
+            if let Some(v) = e.eta {
+                grasped += 1;
+                eta_sum += v;
+            }
+        }
+    }
+    let n = n.max(1) as f64;
+    Ok(Validation {
+        hold: held as f64 / n,
+        eta: (grasped > 0).then(|| eta_sum / grasped as f64),
+        grasp_rate: grasped as f64 / n,
+    })
 }

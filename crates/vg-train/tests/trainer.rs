@@ -179,6 +179,106 @@ fn a_hold_target_checks_the_validation_episodes() {
     assert!(e.contains("target.hold"), "{e}");
 }
 
+/// The validation figures of `driver` on `cfg`'s environment `env`, pooled as the target check
+/// pools them.
+fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_train::Validation {
+    let cfg = t.config();
+    let (mut held, mut grasped, mut eta, mut n) = (0, 0, 0.0, 0);
+    for lambda in VALIDATION_LAMBDAS {
+        let case = EvalCase {
+            env,
+            hand: &cfg.hand,
+            reference: &t.reference().motion,
+            sizes: &t.reference().sizes,
+            kind: cfg.target.object,
+            lambda,
+            jitter: VALIDATION_JITTER,
+            episodes: VALIDATION_EPISODES,
+            seed: VALIDATION_SEED,
+        };
+        for e in evaluate(&case, driver, "validation", false)
+            .unwrap()
+            .0
+            .per_episode
+        {
+            n += 1;
+            held += usize::from(e.hold_success);
+            if let Some(v) = e.eta {
+                grasped += 1;
+                eta += v;
+            }
+        }
+    }
+    vg_train::Validation {
+        hold: held as f64 / n as f64,
+        eta: (grasped > 0).then(|| eta / grasped as f64),
+        grasp_rate: grasped as f64 / n as f64,
+    }
+}
+
+#[test]
+fn an_eta_target_is_judged_against_the_baseline_on_the_validation_episodes() {
+    let mut cfg = small(4, 1);
+    cfg.target.every = 1;
+    cfg.target.sim = 0.0;
+    cfg.target.eta = 1e9;
+    cfg.target.eta_vs_baseline = Some(0.5);
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = t.run(&mut seen, &StopToken::new()).unwrap();
+    let c = r.last_check.expect("checked");
+    let cfg = t.config().clone();
+    let ours = validation(&t, &cfg.env, &Driver::Policy { policy: t.policy() });
+    let base = validation(&t, &vg_train::baseline_env(&cfg.env), &Driver::Zero);
+    assert_eq!(
+        t.baseline_validation(),
+        Some(base),
+        "played once, the same episodes"
+    );
+    assert!(c.hold.is_none(), "no hold was asked for");
+    let ratio = match (ours.eta, base.eta) {
+        (Some(e), Some(b)) => Some(e / b),
+        _ => None,
+    };
+    assert_eq!(c.eta_vs_baseline, ratio);
+    let m = seen[0].get("target/eta_vs_baseline").unwrap();
+    assert!(
+        ratio.map_or(m.is_nan(), |r| r == m),
+        "{m} against {ratio:?}"
+    );
+    let want =
+        c.eta.is_some() && ratio.is_some_and(|r| r <= 0.5) && ours.grasp_rate >= base.grasp_rate;
+    assert_eq!(c.met, want);
+    // the rule itself: η at most the share, the grasp rate at least the baseline's
+    let v = |eta, grasp_rate| vg_train::Validation {
+        hold: 0.0,
+        eta,
+        grasp_rate,
+    };
+    let tc = &cfg.target;
+    assert!(tc.eta_met(Some(&v(Some(0.02), 0.5)), Some(&v(Some(0.04), 0.5))));
+    assert!(!tc.eta_met(Some(&v(Some(0.021), 0.5)), Some(&v(Some(0.04), 0.5))));
+    assert!(
+        !tc.eta_met(Some(&v(Some(0.01), 0.4)), Some(&v(Some(0.04), 0.5))),
+        "fewer grasps"
+    );
+    assert!(
+        !tc.eta_met(Some(&v(None, 0.0)), Some(&v(None, 0.0))),
+        "no grasp, no η"
+    );
+    assert!(tc.eta_met(Some(&v(Some(0.3), 0.1)), Some(&v(None, 0.0))));
+    assert!(tc.describe().contains("baseline"));
+    let mut bad = tc.clone();
+    bad.eta_vs_baseline = Some(0.0);
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("target.eta-vs-baseline")
+    );
+}
+
 #[test]
 fn the_example_trains_and_evaluates_from_library_code() {
     // cargo builds the examples beside the test binaries: target/<profile>/examples/
