@@ -1418,6 +1418,81 @@ fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
     }
 }
 
+/// `vgrasp adapt --sizes` stores a variant adapted to each size's sphere, with the reference's
+/// frames; an environment on the file plays the variant for its object: the no-learning
+/// baseline grasps and holds the 4 cm sphere, which on the bundled reference it never touches
+/// with all five tips. A file that has variants is not adapted again.
+#[test]
+fn adapt_sizes_store_variants_the_environment_plays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bundled = root().join("assets/reference/sphere.json");
+    let b = bundled.to_str().unwrap();
+    let report = ok_json(
+        d,
+        &["adapt", b, "-o", "f.json", "--sizes", "0.5,1.0", "--json"],
+    );
+    let sizes = report["sizes"].as_array().unwrap();
+    assert_eq!(sizes.len(), 2);
+    for (v, (lambda, size)) in sizes.iter().zip([(0.5, 0.04), (1.0, 0.08)]) {
+        assert_eq!(v["lambda"], lambda);
+        assert!((v["size_m"].as_f64().unwrap() - size).abs() < 1e-12);
+        let gaps = v["report"]["after"]["tip_gaps_mm"].as_array().unwrap();
+        assert!(
+            gaps.iter()
+                .all(|g| (-5.0..=0.5).contains(&g.as_f64().unwrap())),
+            "λ {lambda}: adapted tip gaps {gaps:?} mm"
+        );
+    }
+    let f = json(&d.join("f.json"));
+    let n = f["frames"].as_array().unwrap().len();
+    let stored = f["sizes"].as_array().unwrap();
+    assert_eq!(stored.len(), 2);
+    for v in stored {
+        assert_eq!(v["frames"].as_array().unwrap().len(), n);
+    }
+    assert_ne!(stored[0]["frames"], stored[1]["frames"]);
+    let baseline = |reference: &str| {
+        ok_json(
+            d,
+            &[
+                "eval",
+                "--baseline",
+                "--reference",
+                reference,
+                "--lambda",
+                "0.5",
+                "--jitter",
+                "0",
+                "--episodes",
+                "1",
+                "--json",
+            ],
+        )
+    };
+    let (one, sized) = (baseline(b), baseline("f.json"));
+    assert_eq!(
+        one["grasp_rate"], 0.0,
+        "the bundled reference grasped the 4 cm sphere"
+    );
+    assert_eq!(
+        sized["grasp_rate"], 1.0,
+        "its λ 0.5 variant did not grasp it"
+    );
+    assert_eq!(
+        sized["hold_success"], 1.0,
+        "its λ 0.5 variant did not hold it"
+    );
+    let err = fails(d, &["adapt", "f.json", "-o", "g.json"]);
+    assert!(
+        err.contains("f.json") && err.contains("size variants"),
+        "{err}"
+    );
+    let err = fails(d, &["adapt", b, "-o", "g.json", "--sizes", "0.5,0"]);
+    assert!(err.contains("--sizes"), "{err}");
+    assert!(!d.join("g.json").exists());
+}
+
 /// `vgrasp adapt` refuses a missing file and a bad size, naming them, and writes nothing.
 #[test]
 fn adapt_refuses_bad_input() {

@@ -129,56 +129,6 @@ fn the_target_is_checked_when_due_and_only_for_its_reference() {
     assert!(seen.iter().all(|m| m.get("target/met").unwrap().is_nan()));
 }
 
-#[test]
-fn a_hold_target_checks_the_validation_episodes() {
-    let mut cfg = small(4, 1);
-    cfg.target.every = 1;
-    cfg.target.sim = 0.0;
-    cfg.target.eta = 1e9;
-    cfg.target.hold = Some(0.0);
-    let hand = hand_spec(&cfg.hand).unwrap();
-    let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
-    let mut seen: Vec<Metrics> = Vec::new();
-    let r = t.run(&mut seen, &StopToken::new()).unwrap();
-    let c = r.last_check.expect("checked");
-    let hold = c.hold.expect("a hold was asked for");
-    assert_eq!(seen[0].get("target/hold").unwrap(), hold);
-    assert_eq!(c.met, c.eta.is_some(), "a hold of 0 is always reached");
-    // the figure scripts/select_policy.sh ranks by: the validation episodes, played directly
-    let cfg = t.config();
-    let driver = Driver::Policy { policy: t.policy() };
-    let mut held = 0.0;
-    for lambda in VALIDATION_LAMBDAS {
-        let case = EvalCase {
-            env: &cfg.env,
-            hand: &cfg.hand,
-            reference: &t.reference().motion,
-            sizes: &t.reference().sizes,
-            kind: cfg.target.object,
-            lambda,
-            jitter: VALIDATION_JITTER,
-            episodes: VALIDATION_EPISODES,
-            seed: VALIDATION_SEED,
-        };
-        held += evaluate(&case, &driver, "validation", false)
-            .unwrap()
-            .0
-            .hold_success;
-    }
-    assert_eq!(hold, held / VALIDATION_LAMBDAS.len() as f64);
-    // a hold above the one reached is not met; none asked for always is; none measured never
-    let mut target = cfg.target.clone();
-    target.hold = Some(hold + 0.01);
-    assert!(!target.hold_met(Some(hold)) && target.hold_met(Some(hold + 0.01)));
-    assert!(!target.hold_met(None));
-    target.hold = None;
-    assert!(target.hold_met(None));
-    assert!(target.describe().contains("validation") == target.hold.is_some());
-    target.hold = Some(1.5);
-    let e = target.validate().unwrap_err().to_string();
-    assert!(e.contains("target.hold"), "{e}");
-}
-
 /// The validation figures of `driver` on `cfg`'s environment `env`, pooled as the target check
 /// pools them.
 fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_train::Validation {
@@ -214,6 +164,38 @@ fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_t
         eta: (grasped > 0).then(|| eta / grasped as f64),
         grasp_rate: grasped as f64 / n as f64,
     }
+}
+
+#[test]
+fn a_hold_target_checks_the_validation_episodes() {
+    let mut cfg = small(4, 1);
+    cfg.target.every = 1;
+    cfg.target.sim = 0.0;
+    cfg.target.eta = 1e9;
+    cfg.target.hold = Some(0.0);
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = t.run(&mut seen, &StopToken::new()).unwrap();
+    let c = r.last_check.expect("checked");
+    let hold = c.hold.expect("a hold was asked for");
+    assert_eq!(seen[0].get("target/hold").unwrap(), hold);
+    assert_eq!(c.met, c.eta.is_some(), "a hold of 0 is always reached");
+    // the figure scripts/select_policy.sh ranks by: the validation episodes, played directly
+    let cfg = t.config();
+    let driver = Driver::Policy { policy: t.policy() };
+    assert_eq!(hold, validation(&t, &cfg.env, &driver).hold);
+    // a hold above the one reached is not met; none asked for always is; none measured never
+    let mut target = cfg.target.clone();
+    target.hold = Some(hold + 0.01);
+    assert!(!target.hold_met(Some(hold)) && target.hold_met(Some(hold + 0.01)));
+    assert!(!target.hold_met(None));
+    target.hold = None;
+    assert!(target.hold_met(None));
+    assert!(target.describe().contains("validation") == target.hold.is_some());
+    target.hold = Some(1.5);
+    let e = target.validate().unwrap_err().to_string();
+    assert!(e.contains("target.hold"), "{e}");
 }
 
 #[test]
