@@ -1323,6 +1323,26 @@ fn learn_places_the_recorded_object_from_its_track() {
     );
 }
 
+/// `vgrasp eval --baseline` on `reference` at `lambda`: one episode without placement noise.
+fn noiseless_baseline(d: &Path, reference: &str, lambda: &str) -> serde_json::Value {
+    ok_json(
+        d,
+        &[
+            "eval",
+            "--baseline",
+            "--reference",
+            reference,
+            "--lambda",
+            lambda,
+            "--jitter",
+            "0",
+            "--episodes",
+            "1",
+            "--json",
+        ],
+    )
+}
+
 /// `vgrasp adapt` binds each ManipNet take's closure to the model hand: the recorded fingertips
 /// miss the training sphere (λ 0.75, where the environment places it) by centimetres, the
 /// adapted ones press on it; the start of the motion stays the recording's, the file says what it
@@ -1365,22 +1385,7 @@ fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
         assert_eq!(a["provenance"]["adapted"]["from_sha256"], sha.as_str());
         assert_eq!(a["provenance"]["input"], g["provenance"]["input"]);
         let grasp = |reference: &str, lambda: &str| {
-            ok_json(
-                d,
-                &[
-                    "eval",
-                    "--baseline",
-                    "--reference",
-                    reference,
-                    "--lambda",
-                    lambda,
-                    "--jitter",
-                    "0",
-                    "--episodes",
-                    "1",
-                    "--json",
-                ],
-            )["grasp_rate"]
+            noiseless_baseline(d, reference, lambda)["grasp_rate"]
                 .as_f64()
                 .unwrap()
         };
@@ -1452,24 +1457,7 @@ fn adapt_sizes_store_variants_the_environment_plays() {
         assert_eq!(v["frames"].as_array().unwrap().len(), n);
     }
     assert_ne!(stored[0]["frames"], stored[1]["frames"]);
-    let baseline = |reference: &str| {
-        ok_json(
-            d,
-            &[
-                "eval",
-                "--baseline",
-                "--reference",
-                reference,
-                "--lambda",
-                "0.5",
-                "--jitter",
-                "0",
-                "--episodes",
-                "1",
-                "--json",
-            ],
-        )
-    };
+    let baseline = |reference: &str| noiseless_baseline(d, reference, "0.5");
     let (one, sized) = (baseline(b), baseline("f.json"));
     assert_eq!(
         one["grasp_rate"], 0.0,

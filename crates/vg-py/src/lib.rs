@@ -115,27 +115,13 @@ fn settings(
         .or(run.hand)
         .unwrap_or_else(|| "normal".into());
     let spec = hand_spec(&hand_name)?;
-    let (text, path) = match reference {
-        Some(p) => (
-            std::fs::read_to_string(p).map_err(|e| value_error(&format!("reference {p}"), e))?,
-            p.to_string(),
-        ),
-        None => (
-            String::from_utf8_lossy(vg_train::bundled::REFERENCE_JSON).into_owned(),
-            vg_train::bundled::REFERENCE_PATH.to_string(),
-        ),
-    };
-    let file =
-        ReferenceFile::parse(&text, Path::new(&path)).map_err(|e| value_error("reference", e))?;
-    let reference = file
-        .motion(Path::new(&path))
-        .map_err(|e| value_error("reference", e))?;
-    let sizes = file
-        .size_variants(Path::new(&path))
-        .map_err(|e| value_error("reference", e))?
-        .into_iter()
-        .map(|(size, motion)| vg_env::SizeVariant { size, motion })
-        .collect();
+    // the reference file as a run reads it (vg_train::Reference): its motion and size variants
+    let r = match reference {
+        Some(p) => vg_train::Reference::read(Path::new(p)),
+        None => vg_train::Reference::bundled(),
+    }
+    .map_err(|e| value_error("reference", format!("{e:#}")))?;
+    let (reference, sizes) = (r.motion, r.sizes);
     Ok(Settings {
         cfg,
         hand: hand_name,
