@@ -362,7 +362,7 @@ impl Trainer {
         let every = self.cfg.target.every;
         let due = self.target_on
             && (self.ppo.iteration().is_multiple_of(every) || self.ppo.is_finished());
-        let (sim, eta, hold, met) = if due {
+        let (sim, eta, hold, eta_ratio, met) = if due {
             let c = self.check_target()?;
             self.last_check = Some(c);
             if c.met && self.first_met.is_none() {
@@ -371,16 +371,13 @@ impl Trainer {
             (
                 c.sim,
                 c.eta.unwrap_or(f64::NAN),
-                (
-                    c.hold.unwrap_or(f64::NAN),
-                    c.eta_vs_baseline.unwrap_or(f64::NAN),
-                ),
+                c.hold.unwrap_or(f64::NAN),
+                c.eta_vs_baseline.unwrap_or(f64::NAN),
                 f64::from(u8::from(c.met)),
             )
         } else {
-            (f64::NAN, f64::NAN, (f64::NAN, f64::NAN), f64::NAN)
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         };
-        let (hold, eta_ratio) = hold;
         m.push("target/sim", sim);
         m.push("target/eta", eta);
         if self.cfg.target.hold.is_some() {
