@@ -1481,6 +1481,105 @@ fn adapt_sizes_store_variants_the_environment_plays() {
     assert!(!d.join("g.json").exists());
 }
 
+/// `vgrasp adapt --shapes cube` adapts the closure to the cube itself: the bundled sphere closure
+/// lays its fingers on the 6 cm cube's top and never touches it with more than two tips, where
+/// the cube variant closes all five on its faces and holds it; the 8 cm cube, which the hand
+/// cannot cage, is left out with `--drop-over` and said so. The file names the variant's shape.
+#[test]
+fn adapt_shapes_store_a_cube_variant_the_cube_plays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bundled = root().join("assets/reference/sphere.json");
+    let b = bundled.to_str().unwrap();
+    let report = ok_json(
+        d,
+        &[
+            "adapt",
+            b,
+            "-o",
+            "c.json",
+            "--sizes",
+            "0.75,1.0",
+            "--shapes",
+            "cube",
+            "--drop-over",
+            "5",
+            "--json",
+        ],
+    );
+    let sizes = report["sizes"].as_array().unwrap();
+    assert_eq!(sizes.len(), 2);
+    assert_eq!(sizes[0]["object"], "cube");
+    assert!(sizes[0]["miss_mm"].as_f64().unwrap() <= 5.0, "{}", sizes[0]);
+    assert_eq!(sizes[0]["dropped"], false);
+    assert!(sizes[1]["miss_mm"].as_f64().unwrap() > 5.0, "{}", sizes[1]);
+    assert_eq!(sizes[1]["dropped"], true);
+    let f = json(&d.join("c.json"));
+    let stored = f["sizes"].as_array().unwrap();
+    assert_eq!(stored.len(), 1, "the 8 cm cube's variant was stored");
+    assert_eq!(stored[0]["object"], "cube");
+    let cube = |reference: &str| {
+        ok_json(
+            d,
+            &[
+                "eval",
+                "--baseline",
+                "--object",
+                "cube",
+                "--reference",
+                reference,
+                "--lambda",
+                "0.75",
+                "--jitter",
+                "0",
+                "--episodes",
+                "1",
+                "--json",
+            ],
+        )
+    };
+    let tips = |v: &serde_json::Value| -> usize {
+        v["per_episode"][0]["tip_contact_steps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| s.as_u64().unwrap() > 0)
+            .count()
+    };
+    let (one, shaped) = (cube(b), cube("c.json"));
+    assert!(
+        tips(&one) <= 2,
+        "the sphere closure touched the cube with {} tips",
+        tips(&one)
+    );
+    assert_eq!(one["grasp_rate"], 0.0);
+    assert_eq!(
+        shaped["grasp_rate"], 1.0,
+        "the cube variant did not grasp the cube"
+    );
+    assert_eq!(
+        shaped["hold_success"], 1.0,
+        "the cube variant did not hold the cube"
+    );
+    let err = fails(d, &["adapt", b, "-o", "g.json", "--shapes", "cube,mug"]);
+    assert!(err.contains("mug") && err.contains("primitive"), "{err}");
+    let err = fails(
+        d,
+        &[
+            "adapt",
+            b,
+            "-o",
+            "g.json",
+            "--sizes",
+            "1",
+            "--drop-over",
+            "-1",
+        ],
+    );
+    assert!(err.contains("--drop-over"), "{err}");
+    assert!(!d.join("g.json").exists());
+}
+
 /// `vgrasp adapt` refuses a missing file and a bad size, naming them, and writes nothing.
 #[test]
 fn adapt_refuses_bad_input() {

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use clap::Args;
+use vg_env::ObjectKind;
 use vg_filter::reference::ReferenceFile;
-use vg_train::adapt::{AdaptConfig, AdaptReport, CageWeights, adapt_to_sphere};
+use vg_train::adapt::{AdaptConfig, AdaptReport, CageObject, CageWeights, adapt_to_sphere};
 use vg_train::{Reference, RunConfig};
 
 use crate::fsutil::write_atomic;
@@ -28,6 +29,10 @@ pub struct AdaptArgs {
     /// case's).
     #[arg(long)]
     pub lambda: Option<f64>,
+    /// The shape to cage: sphere, or a cube or cylinder of the settings' `[env.object]`
+    /// (its edge or diameter the size factor times the base size).
+    #[arg(long, default_value = "sphere", value_parser = parse_shape)]
+    pub object: ObjectKind,
     /// The hand instead: normal, long, short, irregular, or a spec TOML.
     #[arg(long)]
     pub hand: Option<String>,
@@ -62,6 +67,17 @@ pub struct AdaptArgs {
     /// same settings.
     #[arg(long, value_delimiter = ',')]
     pub sizes: Vec<f64>,
+    /// The shapes each of --sizes is adapted to, as `sphere,cube,cylinder` (default: --object):
+    /// an episode plays the variants of its object's shape (a shape with none, the sphere's).
+    /// Shapes of the training distribution only (`[env.object] kinds`), never an evaluation
+    /// case's.
+    #[arg(long, value_delimiter = ',', value_parser = parse_shape)]
+    pub shapes: Vec<ObjectKind>,
+    /// Leave out a variant whose cage misses by more than this, mm (a tip this far from the
+    /// surface, or a phalanx this deep inside): the hand cannot cage that object, and an
+    /// episode of its shape and size plays the nearest variant kept instead. Default: keep all.
+    #[arg(long, value_name = "MM")]
+    pub drop_over: Option<f64>,
     /// CMA-ES seed.
     #[arg(long, default_value_t = AdaptConfig::default().seed)]
     pub seed: u64,
@@ -73,6 +89,15 @@ pub struct AdaptArgs {
     pub json: bool,
 }
 
+fn parse_shape(s: &str) -> Result<ObjectKind, String> {
+    match s.parse::<ObjectKind>() {
+        Ok(ObjectKind::Mesh) | Err(_) => Err(format!(
+            "{s:?} is not a primitive shape (expected sphere, cube or cylinder)"
+        )),
+        Ok(k) => Ok(k),
+    }
+}
+
 fn gaps(g: &[f64; 5]) -> String {
     g.iter()
         .map(|x| format!("{x:+.1}"))
@@ -80,29 +105,39 @@ fn gaps(g: &[f64; 5]) -> String {
         .join(" ")
 }
 
-/// A size variant `vgrasp adapt --sizes` made: its size factor, the sphere's diameter and the
+/// A size variant `vgrasp adapt --sizes` made: its size factor, shape and size, and the
 /// adaptation's report.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct VariantReport {
     /// Size factor λ.
     pub lambda: f64,
-    /// The sphere's diameter, m (the variant's size).
+    /// The shape (`--shapes`).
+    pub object: ObjectKind,
+    /// The object's size, m (a sphere's or cylinder's diameter, a cube's edge).
     pub size_m: f64,
+    /// How far its cage misses, mm: the largest of its tips' distances from the surface and its
+    /// deepest phalanx's depth inside.
+    pub miss_mm: f64,
+    /// Whether it was left out of the file for missing by more than `--drop-over`.
+    pub dropped: bool,
     /// What adapting to it did.
     pub report: AdaptReport,
 }
 
-/// Adapts the reference at `input` to the sphere of `cfg` on `hand` (a name or spec file) and
+/// Adapts the reference at `input` to the object of `cfg` on `hand` (a name or spec file) and
 /// writes it to `output`, its provenance saying from what (`lambda` is recorded there). Each of
-/// `variants` (size factor, sphere radius in m) is adapted the same way to its own sphere and
-/// stored as a size variant of the file.
+/// `variants` (size factor, settings: its object's shape and half size) is adapted to its own
+/// object and stored as a size variant of the file, unless `drop_over_mm` is given and its cage
+/// misses by more ([`VariantReport::miss_mm`]): such a variant is reported with `dropped` set and
+/// not stored, so that an episode of its shape and size plays the nearest variant kept.
 pub fn adapt_file(
     input: &Path,
     output: &Path,
     hand: &str,
     lambda: f64,
     cfg: &AdaptConfig,
-    variants: &[(f64, f64)],
+    variants: &[(f64, AdaptConfig)],
+    drop_over_mm: Option<f64>,
 ) -> Result<(AdaptReport, Vec<VariantReport>)> {
     let spec = vg_train::hand_spec(hand)?;
     let reference = Reference::read(input)?;
@@ -114,13 +149,22 @@ pub fn adapt_file(
     }
     let (motion, report) = adapt_to_sphere(&reference.motion, &spec, cfg)?;
     let mut made = Vec::new();
-    for &(l, radius) in variants {
-        let (m, r) = adapt_to_sphere(&reference.motion, &spec, &AdaptConfig { radius, ..*cfg })?;
+    for (l, v) in variants {
+        let (m, r) = adapt_to_sphere(&reference.motion, &spec, v)?;
+        let miss_mm = r
+            .after
+            .tip_gaps_mm
+            .iter()
+            .map(|g| g.abs())
+            .fold(r.after.deepest_link_mm, f64::max);
         made.push((
             m,
             VariantReport {
-                lambda: l,
-                size_m: 2.0 * radius,
+                lambda: *l,
+                object: v.object.kind,
+                size_m: 2.0 * v.radius,
+                miss_mm,
+                dropped: drop_over_mm.is_some_and(|d| miss_mm > d),
                 report: r,
             },
         ));
@@ -139,8 +183,9 @@ pub fn adapt_file(
         "sizes": reports,
     });
     let mut file = ReferenceFile::new(&motion, "adapted", provenance);
-    for (m, r) in &made {
-        file = file.with_size(r.size_m, m);
+    for (m, r) in made.iter().filter(|(_, r)| !r.dropped) {
+        let object = (r.object != ObjectKind::Sphere).then_some(r.object.name());
+        file = file.with_size(r.size_m, object, m);
     }
     write_atomic(output, file.to_json().as_bytes())?;
     Ok((report, made.into_iter().map(|(_, r)| r).collect()))
@@ -186,6 +231,7 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
     let hand = args.hand.clone().unwrap_or_else(|| run.hand.clone());
     let cfg = AdaptConfig {
         radius: sphere_radius(&run, lambda),
+        object: CageObject::new(&run.env.object, args.object),
         weights: CageWeights {
             squeeze_mm: args.squeeze,
             centroid: args.w_centroid,
@@ -201,17 +247,51 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
         arrival_frames: args.arrival_frames,
         hold_seconds: args.hold,
     };
+    let shapes = if args.shapes.is_empty() {
+        vec![args.object]
+    } else {
+        args.shapes.clone()
+    };
+    if let Some(k) = shapes
+        .iter()
+        .enumerate()
+        .find_map(|(i, k)| shapes[..i].contains(k).then_some(k))
+    {
+        bail!("--shapes: {} is given twice", k.name());
+    }
     let mut variants = Vec::new();
-    for &l in &args.sizes {
+    for (i, &l) in args.sizes.iter().enumerate() {
         if !(l.is_finite() && l > 0.0) {
             bail!("--sizes: each size factor must be positive, got {l}");
         }
-        if variants.iter().any(|&(v, _)| v == l) {
+        if args.sizes[..i].contains(&l) {
             bail!("--sizes: {l} is given twice");
         }
-        variants.push((l, sphere_radius(&run, l)));
     }
-    let (report, sized) = adapt_file(&args.input, &args.output, &hand, lambda, &cfg, &variants)?;
+    for &kind in &shapes {
+        for &l in &args.sizes {
+            let v = AdaptConfig {
+                radius: sphere_radius(&run, l),
+                object: CageObject::new(&run.env.object, kind),
+                ..cfg
+            };
+            variants.push((l, v));
+        }
+    }
+    if let Some(d) = args.drop_over
+        && !(d.is_finite() && d >= 0.0)
+    {
+        bail!("--drop-over must be zero or positive, got {d}");
+    }
+    let (report, sized) = adapt_file(
+        &args.input,
+        &args.output,
+        &hand,
+        lambda,
+        &cfg,
+        &variants,
+        args.drop_over,
+    )?;
     #[allow(clippy::print_stdout, clippy::print_stderr)]
     if args.json {
         let v = if sized.is_empty() {
@@ -223,7 +303,11 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
     } else {
         print_report(&report, lambda, &hand);
         for v in &sized {
-            println!("size variant:");
+            if v.dropped {
+                println!("size variant, left out (misses by {:.1} mm):", v.miss_mm);
+            } else {
+                println!("size variant:");
+            }
             print_report(&v.report, v.lambda, &hand);
         }
         eprintln!("wrote {}", args.output.display());
@@ -234,7 +318,8 @@ pub fn run(args: &AdaptArgs) -> Result<()> {
 #[allow(clippy::print_stdout)]
 fn print_report(r: &AdaptReport, lambda: f64, hand: &str) {
     println!(
-        "sphere λ {lambda} ({:.1} mm radius), {hand} hand; grasp frame {} (after: {})",
+        "{} λ {lambda} ({:.1} mm half size), {hand} hand; grasp frame {} (after: {})",
+        r.config.object.kind.name(),
         1e3 * r.config.radius,
         r.grasp_frame[0],
         r.grasp_frame[1]

@@ -159,6 +159,7 @@ pub fn run(args: &LearnArgs, progress: bool) -> Result<()> {
             lambda,
             &cfg,
             &[],
+            None,
         )?;
         let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         #[allow(clippy::print_stderr)]

@@ -627,11 +627,14 @@ impl Reference {
     }
 }
 
-/// A variant of the reference motion adapted to one object size (`vgrasp adapt --sizes`): with
-/// variants, each episode plays the reference blended for its object's size
-/// ([`GraspEnv::with_size_variants`]). Not the paper's, which plays one reference at every size.
+/// A variant of the reference motion adapted to one object shape and size (`vgrasp adapt
+/// --sizes --shapes`): with variants, each episode plays the reference blended for its object's
+/// size from the variants of its shape ([`GraspEnv::with_size_variants`]). Not the paper's,
+/// which plays one reference at every size and shape.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SizeVariant {
+    /// The shape it was adapted to (a primitive; a mesh episode plays the sphere's variants).
+    pub kind: ObjectKind,
     /// The object size it was adapted to, m: λ times the base size (a sphere's diameter, a
     /// cube's edge, a cylinder's diameter).
     pub size: f64,
@@ -639,16 +642,18 @@ pub struct SizeVariant {
     pub motion: Motion,
 }
 
-/// The variants of a reference, ready to blend: sorted by size, each with the same frames.
+/// The variants of a reference, ready to blend: per shape, sorted by size, each with the same
+/// frames.
 #[derive(Debug, Clone)]
 struct Variants {
-    /// Sizes, m, strictly increasing.
-    sizes: Vec<f64>,
-    /// Their motions, degrees.
-    motions: Vec<Motion>,
+    /// The shapes with variants, each with its sizes (m, strictly increasing) and their motions
+    /// (degrees).
+    shapes: Vec<(ObjectKind, Vec<f64>, Vec<Motion>)>,
     kin: Kinematics,
-    /// The size the current `GraspEnv::reference` was blended for, m.
-    current: Option<f64>,
+    /// The reference itself, for an object whose shape has no variants and no sphere's either.
+    base: Reference,
+    /// The shape and size the current `GraspEnv::reference` was blended for, m.
+    current: Option<(ObjectKind, f64)>,
 }
 
 impl Variants {
@@ -656,6 +661,7 @@ impl Variants {
         reference: &Motion,
         variants: &[SizeVariant],
         kin: &Kinematics,
+        base: &Reference,
     ) -> Result<Option<Self>, EnvError> {
         if variants.is_empty() {
             return Ok(None);
@@ -680,34 +686,76 @@ impl Variants {
                 )));
             }
         }
-        v.sort_by(|a, b| a.size.total_cmp(&b.size));
-        if let Some(w) = v.windows(2).find(|w| w[0].size == w[1].size) {
+        if let Some((i, x)) = v
+            .iter()
+            .enumerate()
+            .find(|(_, x)| x.kind == ObjectKind::Mesh)
+        {
             return Err(EnvError::Config(format!(
-                "reference size variants: two are for the same size, {} m",
+                "reference size variant {i} ({} m): adapted to a mesh, where variants are for \
+                 a sphere, a cube or a cylinder",
+                x.size
+            )));
+        }
+        v.sort_by(|a, b| {
+            (a.kind as u8, a.size)
+                .partial_cmp(&(b.kind as u8, b.size))
+                .expect("finite sizes")
+        });
+        if let Some(w) = v
+            .windows(2)
+            .find(|w| w[0].kind == w[1].kind && w[0].size == w[1].size)
+        {
+            return Err(EnvError::Config(format!(
+                "reference size variants: two are for the same {} size, {} m",
+                w[0].kind.name(),
                 w[0].size
             )));
         }
+        let mut shapes: Vec<(ObjectKind, Vec<f64>, Vec<Motion>)> = Vec::new();
+        for x in v {
+            match shapes.last_mut() {
+                Some((k, sizes, motions)) if *k == x.kind => {
+                    sizes.push(x.size);
+                    motions.push(x.motion.clone());
+                }
+                _ => shapes.push((x.kind, vec![x.size], vec![x.motion.clone()])),
+            }
+        }
         Ok(Some(Variants {
-            sizes: v.iter().map(|x| x.size).collect(),
-            motions: v.iter().map(|x| x.motion.clone()).collect(),
+            shapes,
             kin: kin.clone(),
+            base: base.clone(),
             current: None,
         }))
     }
 
-    /// The motion for an object of `size` m: the two variants around it blended linearly
-    /// frame by frame and joint by joint, clamped to the smallest and largest (no
-    /// extrapolation).
-    fn blend(&self, size: f64) -> Motion {
-        let s = self.sizes.as_slice();
+    /// The shape whose variants an object of `kind` plays: its own, else the sphere's; `None`
+    /// when neither has any (the reference itself plays).
+    fn shape_for(&self, kind: ObjectKind) -> Option<ObjectKind> {
+        [kind, ObjectKind::Sphere]
+            .into_iter()
+            .find(|k| self.shapes.iter().any(|(s, _, _)| s == k))
+    }
+
+    /// The motion for an object of `kind` and `size` m (`kind` as [`Variants::shape_for`]
+    /// picks it): the two variants around it blended linearly frame by frame and joint by
+    /// joint, clamped to the smallest and largest (no extrapolation).
+    fn blend(&self, kind: ObjectKind, size: f64) -> Motion {
+        let (_, sizes, motions) = self
+            .shapes
+            .iter()
+            .find(|(k, _, _)| *k == kind)
+            .expect("a shape with variants");
+        let s = sizes.as_slice();
         let n = s.len();
         if n == 1 {
-            return self.motions[0].clone();
+            return motions[0].clone();
         }
         let x = size.clamp(s[0], s[n - 1]);
         // the first variant above x, within 1..n
         let i = s.partition_point(|&v| v <= x).clamp(1, n - 1);
-        let (a, b) = (&self.motions[i - 1], &self.motions[i]);
+        let (a, b) = (&motions[i - 1], &motions[i]);
         let w = (x - s[i - 1]) / (s[i] - s[i - 1]);
         let frames = a
             .frames
@@ -835,8 +883,10 @@ impl GraspEnv {
     /// paper's): each reset blends the two variants around its object's size (λ times the base
     /// size) linearly, joint by joint, clamped to the smallest and the largest, and the episode
     /// plays that blend: the feedforward, the reward's reference terms, Sim and the object's
-    /// placement (the blend's grasp) all follow it. `reference` itself is played where
-    /// `variants` is empty. Every variant must have the reference's frames and rate.
+    /// placement (the blend's grasp) all follow it. The variants blended are those of the
+    /// episode's shape; a shape with none (a mesh) plays the sphere's, and with no sphere's
+    /// either, `reference` itself. `reference` itself is played where `variants` is empty.
+    /// Every variant must have the reference's frames and rate.
     pub fn with_size_variants(
         cfg: EnvConfig,
         spec: HandSpec,
@@ -845,8 +895,9 @@ impl GraspEnv {
     ) -> Result<Self, EnvError> {
         cfg.validate()?;
         let kin = Kinematics::new(&spec).map_err(|e| EnvError::Config(format!("hand: {e}")))?;
-        let variants = Variants::new(reference, variants, &kin)?;
-        let reference = Reference::new(reference, &kin, cfg.control_hz)?;
+        let base = Reference::new(reference, &kin, cfg.control_hz)?;
+        let variants = Variants::new(reference, variants, &kin, &base)?;
+        let reference = base;
         // palmar side down: rotate half a turn about X
         let palm_pose = Isometry3::from_parts(
             Translation3::new(0.0, 0.0, 0.3),
@@ -962,19 +1013,27 @@ impl GraspEnv {
         &self.obs[..self.cfg.obs_dim()]
     }
 
-    /// With size variants, makes `reference` the blend for this episode's object size.
+    /// With size variants, makes `reference` the blend for this episode's object shape and
+    /// size (the base reference when neither its shape nor the sphere has variants).
     fn blend_reference(&mut self) {
         let size = self.object_size();
         let Some(v) = self.variants.as_mut() else {
             return;
         };
-        if v.current == Some(size) {
+        let Some(kind) = v.shape_for(self.kind) else {
+            if v.current.is_some() {
+                self.reference = v.base.clone();
+                v.current = None;
+            }
+            return;
+        };
+        if v.current == Some((kind, size)) {
             return;
         }
-        let motion = v.blend(size);
+        let motion = v.blend(kind, size);
         self.reference = Reference::new(&motion, &v.kin, self.cfg.control_hz)
             .expect("the variants were checked to share the reference's frames");
-        v.current = Some(size);
+        v.current = Some((kind, size));
     }
 
     /// The reference motion this episode plays, degrees at the control rate: the reference,

@@ -894,8 +894,9 @@ fn pools_pass_check_pool_on_two_threads() {
 }
 
 /// A reference with size variants plays, at each episode's object size, the two variants around
-/// it blended, clamped to the smallest and largest; variants that do not share the reference's
-/// frames are refused.
+/// it blended, clamped to the smallest and largest, from its shape's variants (a shape without
+/// any plays the sphere's); variants that do not share the reference's frames are refused, and
+/// so are two for one shape and size.
 #[test]
 fn size_variants_are_blended_for_each_episodes_object() {
     use vg_env::SizeVariant;
@@ -905,12 +906,20 @@ fn size_variants_are_blended_for_each_episodes_object() {
         Motion::new(reference.fps, frames).unwrap()
     };
     // variants for the 4 cm and the 8 cm sphere (λ 0.5 and 1 of the default 8 cm base size)
+    // and one for the 6 cm cube
     let variants = [
         SizeVariant {
+            kind: ObjectKind::Sphere,
             size: 0.08,
             motion: shifted(4.0),
         },
         SizeVariant {
+            kind: ObjectKind::Cube,
+            size: 0.06,
+            motion: shifted(7.0),
+        },
+        SizeVariant {
+            kind: ObjectKind::Sphere,
             size: 0.04,
             motion: shifted(-2.0),
         },
@@ -922,24 +931,28 @@ fn size_variants_are_blended_for_each_episodes_object() {
         &variants,
     )
     .unwrap();
-    let played = |env: &mut GraspEnv, lambda: f64| {
-        env.set_object(ObjectKind::Sphere, lambda).unwrap();
+    let played = |env: &mut GraspEnv, kind: ObjectKind, lambda: f64| {
+        env.set_object(kind, lambda).unwrap();
         env.reset(Some(1));
         let r = env.episode_reference();
         // the offset from the reference, sampled at a frame the resampling keeps exactly
         r[10][3] - reference.frames[10][3]
     };
-    for (lambda, want) in [
-        (0.5, -2.0),
-        (1.0, 4.0),
-        (0.75, 1.0),
-        (0.3, -2.0),
-        (1.2, 4.0),
+    for (kind, lambda, want) in [
+        (ObjectKind::Sphere, 0.5, -2.0),
+        (ObjectKind::Sphere, 1.0, 4.0),
+        (ObjectKind::Cube, 0.75, 7.0),
+        (ObjectKind::Sphere, 0.75, 1.0),
+        (ObjectKind::Sphere, 0.3, -2.0),
+        (ObjectKind::Cube, 1.2, 7.0),
+        (ObjectKind::Cylinder, 0.75, 1.0),
+        (ObjectKind::Sphere, 1.2, 4.0),
     ] {
-        let got = played(&mut env, lambda);
+        let got = played(&mut env, kind, lambda);
         assert!(
             (got - want).abs() < 1e-9,
-            "λ {lambda}: offset {got}, want {want}"
+            "{} λ {lambda}: offset {got}, want {want}",
+            kind.name()
         );
     }
     // the environment follows the variant's frames: the hand starts at its first frame
@@ -961,6 +974,7 @@ fn size_variants_are_blended_for_each_episodes_object() {
         HandSpec::default(),
         &reference,
         &[SizeVariant {
+            kind: ObjectKind::Sphere,
             size: 0.05,
             motion: short,
         }],
@@ -969,4 +983,15 @@ fn size_variants_are_blended_for_each_episodes_object() {
     .expect("refused")
     .to_string();
     assert!(e.contains("variant 0") && e.contains("20 frames"), "{e}");
+    let twice = [variants[1].clone(), variants[1].clone()];
+    let e = GraspEnv::with_size_variants(
+        EnvConfig::default(),
+        HandSpec::default(),
+        &reference,
+        &twice,
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(e.contains("same cube size"), "{e}");
 }

@@ -18,7 +18,9 @@
 //! * `provenance`: free-form JSON describing how the file was made; readers ignore it.
 //! * `sizes` (optional, `vgrasp adapt --sizes`): variants of `frames` adapted to object sizes,
 //!   `[{"size_m": 0.04, "frames": [[20 numbers], ...]}, ...]`, each with as many frames as
-//!   `frames`; `size_m` is the object's size (a sphere's diameter). An environment blends them
+//!   `frames`; `size_m` is the object's size (a sphere's or a cylinder's diameter, a cube's
+//!   edge), and an optional `"object"` names the shape it was adapted to (`"sphere"`, the
+//!   default, `"cube"` or `"cylinder"`; `vgrasp adapt --shapes`). An environment blends them
 //!   for each episode's object (`vg_env::GraspEnv::with_size_variants`).
 //!
 //! A change that breaks readers bumps `version`; readers reject versions they do not know.
@@ -65,10 +67,20 @@ pub struct ReferenceFile {
 /// A variant of a reference file's frames adapted to one object size.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SizeFrames {
-    /// The object's size, m (a sphere's diameter).
+    /// The object's size, m (a sphere's or a cylinder's diameter, a cube's edge).
     pub size_m: f64,
+    /// The shape it was adapted to; `None` is a sphere. Its readers check the name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object: Option<String>,
     /// The angles, degrees, one row per frame of the file's `frames`.
     pub frames: Vec<Vec<f64>>,
+}
+
+impl SizeFrames {
+    /// The shape's name: `object`, or `"sphere"`.
+    pub fn object_name(&self) -> &str {
+        self.object.as_deref().unwrap_or("sphere")
+    }
 }
 
 impl ReferenceFile {
@@ -88,10 +100,12 @@ impl ReferenceFile {
     }
 
     /// Adds a variant of the frames adapted to an object of `size_m` (its frames must be as
-    /// many as the file's; [`ReferenceFile::parse`] checks it on reading).
-    pub fn with_size(mut self, size_m: f64, motion: &Motion) -> Self {
+    /// many as the file's; [`ReferenceFile::parse`] checks it on reading), of the shape
+    /// `object` (`None`: a sphere).
+    pub fn with_size(mut self, size_m: f64, object: Option<&str>, motion: &Motion) -> Self {
         self.sizes.push(SizeFrames {
             size_m,
+            object: object.map(str::to_string),
             frames: motion.frames.iter().map(|f| f.to_vec()).collect(),
         });
         self
@@ -171,11 +185,18 @@ impl ReferenceFile {
                     format!("expected {NUM_JOINTS} values, found {}", v.frames[t].len()),
                 ));
             }
-            if r.sizes[..i].iter().any(|w| w.size_m == v.size_m) {
+            if r.sizes[..i]
+                .iter()
+                .any(|w| w.size_m == v.size_m && w.object_name() == v.object_name())
+            {
                 return Err(FilterError::parse(
                     path,
                     format!("{at}.size_m"),
-                    format!("a second variant for {} m", v.size_m),
+                    format!(
+                        "a second variant for a {} of {} m",
+                        v.object_name(),
+                        v.size_m
+                    ),
                 ));
             }
         }
@@ -183,8 +204,8 @@ impl ReferenceFile {
         Ok(r)
     }
 
-    /// The size variants in this file: each object size (m) with its motion.
-    pub fn size_variants(&self, path: &Path) -> Result<Vec<(f64, Motion)>, FilterError> {
+    /// The size variants in this file: each object's shape name, its size (m) and the motion.
+    pub fn size_variants(&self, path: &Path) -> Result<Vec<(&str, f64, Motion)>, FilterError> {
         self.sizes
             .iter()
             .enumerate()
@@ -195,7 +216,7 @@ impl ReferenceFile {
                     .map(|f| std::array::from_fn(|j| f[j]))
                     .collect();
                 Motion::new(self.fps, frames)
-                    .map(|m| (v.size_m, m))
+                    .map(|m| (v.object_name(), v.size_m, m))
                     .map_err(|e| {
                         FilterError::parse(path, format!("sizes[{i}].frames"), e.to_string())
                     })
@@ -235,9 +256,16 @@ impl ReferenceFile {
             s.push_str(",\n  \"sizes\": [\n");
             for (i, v) in self.sizes.iter().enumerate() {
                 s.push_str(&format!(
-                    "    {{\n      \"size_m\": {},\n      \"frames\": [\n",
+                    "    {{\n      \"size_m\": {},\n",
                     serde_json::to_string(&v.size_m).expect("a finite size")
                 ));
+                if let Some(o) = &v.object {
+                    s.push_str(&format!(
+                        "      \"object\": {},\n",
+                        serde_json::to_string(o).expect("a string")
+                    ));
+                }
+                s.push_str("      \"frames\": [\n");
                 write_rows(&mut s, &v.frames, "        ");
                 s.push_str("      ]\n    }");
                 s.push_str(if i + 1 < self.sizes.len() {
@@ -294,17 +322,29 @@ mod tests {
     fn size_variants_roundtrip_and_are_checked() {
         let m = Motion::new(30.0, vec![[1.5; NUM_JOINTS]; 3]).unwrap();
         let v = Motion::new(30.0, vec![[2.25; NUM_JOINTS]; 3]).unwrap();
-        let r = ReferenceFile::new(&m, "adapted", serde_json::Value::Null).with_size(0.04, &v);
+        let c = Motion::new(30.0, vec![[3.5; NUM_JOINTS]; 3]).unwrap();
+        let r = ReferenceFile::new(&m, "adapted", serde_json::Value::Null)
+            .with_size(0.04, None, &v)
+            .with_size(0.04, Some("cube"), &c);
         let text = r.to_json();
         let back = ReferenceFile::parse(&text, Path::new("r.json")).unwrap();
         assert_eq!(back.motion(Path::new("r.json")).unwrap(), m);
         assert_eq!(
             back.size_variants(Path::new("r.json")).unwrap(),
-            vec![(0.04, v.clone())]
+            vec![("sphere", 0.04, v.clone()), ("cube", 0.04, c.clone())]
+        );
+        // two variants for the same shape and size are refused
+        let twice = text.replace("\"object\": \"cube\",", "\"object\": \"sphere\",");
+        let e = ReferenceFile::parse(&twice, Path::new("r.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("sizes[1].size_m") && e.contains("a second variant for a sphere"),
+            "{e}"
         );
         let short = Motion::new(30.0, vec![[2.25; NUM_JOINTS]; 2]).unwrap();
         let bad = ReferenceFile::new(&m, "adapted", serde_json::Value::Null)
-            .with_size(0.04, &short)
+            .with_size(0.04, None, &short)
             .to_json();
         let e = ReferenceFile::parse(&bad, Path::new("r.json"))
             .unwrap_err()

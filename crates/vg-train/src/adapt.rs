@@ -39,6 +39,12 @@
 //! The sphere is the training distribution's, never an evaluation case's: the caller passes its
 //! radius (`vgrasp adapt` takes the middle of the training λ range, `λ × base size / 2`).
 //!
+//! The same procedure cages a cube or a cylinder of the object library ([`CageObject`], in
+//! [`AdaptConfig::object`]; `vgrasp adapt --object`, and `--shapes` for variants): the tips'
+//! gaps, the phalanges' depths and the palm's clearance are measured against that shape in the
+//! orientation the environment gives it, by signed distances (the closest approach along a
+//! phalanx by a ternary search, exact for a convex shape).
+//!
 //! (Compiled, not run: a doctest binary of this crate cannot find libtorch; the unit tests run
 //! the same.)
 //!
@@ -63,11 +69,127 @@
 //! ```
 
 use anyhow::{Context, Result, bail};
-use nalgebra::Point3;
+use nalgebra::{Point3, UnitQuaternion, Vector2, Vector3};
 use serde::Serialize;
 use vg_cmaes::{Bound, CmaesConfig, minimize};
+use vg_env::{ObjectConfig, ObjectKind, PalmAxis};
 use vg_filter::{Motion, NUM_JOINTS};
 use vg_hand::{FINGERS, HandSpec, Kinematics, kinematics::HandPose};
+
+/// The primitive a cage is solved for, as the environment builds it (`[env.object]`): a
+/// sphere by default; a cube or a cylinder for variants of those shapes (`vgrasp adapt
+/// --shapes`). Its size is the adaptation's `radius` (half a sphere's or a cylinder's diameter,
+/// half a cube's edge).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CageObject {
+    /// The shape (a mesh is refused).
+    pub kind: ObjectKind,
+    /// A cylinder's length, diameters (`[env.object] cylinder-length`).
+    pub cylinder_length: f64,
+    /// A cylinder's axis in the palm frame (`[env.object] cylinder-axis`).
+    pub cylinder_axis: PalmAxis,
+}
+
+impl Default for CageObject {
+    fn default() -> Self {
+        CageObject::new(&ObjectConfig::default(), ObjectKind::Sphere)
+    }
+}
+
+impl CageObject {
+    /// The `kind` of the object library `objects` describes.
+    pub fn new(objects: &ObjectConfig, kind: ObjectKind) -> Self {
+        CageObject {
+            kind,
+            cylinder_length: objects.cylinder_length,
+            cylinder_axis: objects.cylinder_axis,
+        }
+    }
+
+    /// The shape at half-size `radius`, m.
+    fn shape(&self, radius: f64) -> Result<Shape> {
+        if self.kind == ObjectKind::Mesh {
+            bail!("a cage is solved for a sphere, a cube or a cylinder, not a mesh");
+        }
+        if !(radius.is_finite() && radius > 0.0) {
+            bail!(
+                "the {}'s half size must be positive, got {radius} m",
+                self.kind.name()
+            );
+        }
+        let objects = ObjectConfig {
+            cylinder_length: self.cylinder_length,
+            cylinder_axis: self.cylinder_axis,
+            ..ObjectConfig::default()
+        };
+        let size = 2.0 * radius;
+        Ok(Shape {
+            kind: self.kind,
+            half: Vector3::from(objects.half_extents(self.kind, size)),
+            rotation: objects.rotation(self.kind),
+            half_height: objects.half_height(self.kind, size),
+        })
+    }
+}
+
+/// A primitive's signed distance in the palm frame (negative inside), in its own frame: a
+/// cylinder's axis is its `Y` ([`ObjectConfig::half_extents`]).
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    kind: ObjectKind,
+    half: Vector3<f64>,
+    rotation: UnitQuaternion<f64>,
+    /// Half its extent along the palmar normal, m.
+    half_height: f64,
+}
+
+impl Shape {
+    fn sphere(radius: f64) -> Self {
+        Shape {
+            kind: ObjectKind::Sphere,
+            half: Vector3::repeat(radius),
+            rotation: UnitQuaternion::identity(),
+            half_height: radius,
+        }
+    }
+
+    /// The signed distance of `p` from the shape centred at `c`, m.
+    fn sdf(&self, c: &Point3<f64>, p: &Point3<f64>) -> f64 {
+        let l = self.rotation.inverse_transform_vector(&(p - c));
+        match self.kind {
+            ObjectKind::Cube => {
+                let q = l.abs() - self.half;
+                q.sup(&Vector3::zeros()).norm() + q.max().min(0.0)
+            }
+            ObjectKind::Cylinder => {
+                let d = Vector2::new(l.x.hypot(l.z) - self.half.x, l.y.abs() - self.half.y);
+                d.sup(&Vector2::zeros()).norm() + d.max().min(0.0)
+            }
+            ObjectKind::Sphere | ObjectKind::Mesh => l.norm() - self.half.x,
+        }
+    }
+
+    /// The least signed distance of the segment `a`–`b` from the shape centred at `c`, m: in
+    /// closed form for a sphere; otherwise by a ternary search along the segment, exact to
+    /// 1e-6 of its length because a convex shape's signed distance is a convex function.
+    fn segment_sdf(&self, c: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+        if self.kind == ObjectKind::Sphere {
+            return segment_distance(c, a, b) - self.half.x;
+        }
+        let ab = b - a;
+        let at = |t: f64| self.sdf(c, &(a + ab * t));
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..34 {
+            let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if at(m1) <= at(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
+        at(0.5 * (lo + hi)).min(at(0.0)).min(at(1.0))
+    }
+}
 
 /// How [`cage_sphere`] weighs its terms (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -132,6 +254,17 @@ pub fn link_depths_mm(
     c: &Point3<f64>,
     radius: f64,
 ) -> [f64; 15] {
+    depths_in(spec, kin, pose, &Shape::sphere(radius), c)
+}
+
+/// [`link_depths_mm`] for any primitive `shape` centred at `c`.
+fn depths_in(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    pose: &HandPose,
+    shape: &Shape,
+    c: &Point3<f64>,
+) -> [f64; 15] {
     let lengths = kin.lengths();
     std::array::from_fn(|l| {
         let (f, k) = (l / 3, l % 3);
@@ -143,7 +276,7 @@ pub fn link_depths_mm(
         };
         let link = pose.links[l];
         let (a, b) = (link * Point3::origin(), link * Point3::new(0.0, end, 0.0));
-        (radius + r - segment_distance(c, &a, &b)) * 1e3
+        (r - shape.segment_sdf(c, &a, &b)) * 1e3
     })
 }
 
@@ -155,27 +288,32 @@ pub fn cage_fit(
     c: &Point3<f64>,
     radius: f64,
 ) -> CageFit {
-    fit_with_depths(
-        spec,
-        pose,
-        c,
-        radius,
-        &link_depths_mm(spec, kin, pose, c, radius),
-    )
+    fit_in(spec, kin, pose, &Shape::sphere(radius), c)
+}
+
+/// [`cage_fit`] for any primitive `shape` centred at `c`.
+fn fit_in(
+    spec: &HandSpec,
+    kin: &Kinematics,
+    pose: &HandPose,
+    shape: &Shape,
+    c: &Point3<f64>,
+) -> CageFit {
+    fit_with_depths(spec, pose, shape, c, &depths_in(spec, kin, pose, shape, c))
 }
 
 /// [`cage_fit`] from the phalanges' depths ([`link_depths_mm`]) already computed.
 fn fit_with_depths(
     spec: &HandSpec,
     pose: &HandPose,
+    shape: &Shape,
     c: &Point3<f64>,
-    radius: f64,
     depths: &[f64; 15],
 ) -> CageFit {
     CageFit {
         tip_gaps_mm: pose
             .fingertips
-            .map(|t| ((t - c).norm() - radius - spec.tip_radius) * 1e3),
+            .map(|t| (shape.sdf(c, &t) - spec.tip_radius) * 1e3),
         centroid_mm: (pose.fingertip_centroid() - c).norm() * 1e3,
         deepest_link_mm: depths.iter().copied().fold(f64::NEG_INFINITY, f64::max),
     }
@@ -198,14 +336,53 @@ pub fn cage_sphere(
     if !(radius.is_finite() && radius > 0.0) {
         bail!("the sphere's radius must be positive, got {radius} m");
     }
+    cage(
+        spec,
+        anchor_deg,
+        centre0,
+        &Shape::sphere(radius),
+        weights,
+        seed,
+        max_evals,
+    )
+}
+
+/// [`cage_sphere`] for any primitive of the object library: `object` at half-size `radius`
+/// (m; half a cube's edge), its tips' gaps and the phalanges' depths measured against that
+/// shape (a cube's faces and edges, a cylinder's side and ends) in the orientation the
+/// environment gives it, and the shape `2 mm` clear of the palm's face.
+#[allow(clippy::too_many_arguments)]
+pub fn cage_object(
+    spec: &HandSpec,
+    anchor_deg: &[f64; NUM_JOINTS],
+    centre0: Point3<f64>,
+    object: &CageObject,
+    radius: f64,
+    weights: CageWeights,
+    seed: u64,
+    max_evals: u64,
+) -> Result<CagePose> {
+    let shape = object.shape(radius)?;
+    cage(spec, anchor_deg, centre0, &shape, weights, seed, max_evals)
+}
+
+fn cage(
+    spec: &HandSpec,
+    anchor_deg: &[f64; NUM_JOINTS],
+    centre0: Point3<f64>,
+    shape: &Shape,
+    weights: CageWeights,
+    seed: u64,
+    max_evals: u64,
+) -> Result<CagePose> {
     let kin = Kinematics::new(spec)?;
     let palm_face = spec.palm.half_extents[2];
     let objective = |x: &[f64]| -> (f64, CageFit) {
         let q: [f64; NUM_JOINTS] = std::array::from_fn(|j| x[j]);
         let c = Point3::new(x[20], x[21], x[22]);
         let pose = kin.forward(&q);
-        let depths = link_depths_mm(spec, &kin, &pose, &c, radius);
-        let fit = fit_with_depths(spec, &pose, &c, radius, &depths);
+        let depths = depths_in(spec, &kin, &pose, shape, &c);
+        let fit = fit_with_depths(spec, &pose, shape, &c, &depths);
         let mut cost = fit
             .tip_gaps_mm
             .iter()
@@ -215,7 +392,7 @@ pub fn cage_sphere(
         for depth in depths {
             cost += 100.0 * depth.max(0.0).powi(2);
         }
-        let palm = (palm_face + radius + 0.002 - c.z) * 1e3;
+        let palm = (palm_face + shape.half_height + 0.002 - c.z) * 1e3;
         cost += 100.0 * palm.max(0.0).powi(2);
         for (qj, pj) in q.iter().zip(anchor_deg) {
             cost += weights.keep * (qj.to_degrees() - pj).powi(2);
@@ -259,14 +436,17 @@ pub struct AdaptConfig {
     /// The sphere's radius, m (the training distribution's middle: the bundled λ ∈ [0.5, 1] of
     /// an 8 cm base size gives 0.03).
     pub radius: f64,
+    /// The shape `radius` is half the size of: the sphere by default, or a cube or cylinder of
+    /// the object library (a variant for that shape).
+    pub object: CageObject,
     /// The cage's weights.
     pub weights: CageWeights,
     /// CMA-ES seed.
     pub seed: u64,
     /// CMA-ES evaluations at most.
     pub max_evals: u64,
-    /// The largest training sphere's radius, m, that the approach keeps clear of (step 5 of the
-    /// module docs); `None` keeps the recorded approach.
+    /// The largest training object's half size, m, that the approach keeps clear of (step 5 of
+    /// the module docs; an object of the same shape); `None` keeps the recorded approach.
     pub clear_radius: Option<f64>,
     /// Frames the last approach takes at least, from clear of that sphere to the grasp pose.
     pub arrival_frames: usize,
@@ -279,6 +459,7 @@ impl Default for AdaptConfig {
     fn default() -> Self {
         AdaptConfig {
             radius: 0.03,
+            object: CageObject::default(),
             weights: CageWeights::default(),
             seed: 1,
             max_evals: 200_000,
@@ -317,27 +498,27 @@ fn placed_fit(
     spec: &HandSpec,
     kin: &Kinematics,
     frames: &[[f64; NUM_JOINTS]],
-    radius: f64,
+    shape: &Shape,
 ) -> (usize, CageFit) {
     let rad: Vec<[f64; NUM_JOINTS]> = frames.iter().map(|f| f.map(f64::to_radians)).collect();
     let g = vg_env::env::grasp_frame(&rad);
     let pose = kin.forward(&rad[g]);
     (
         g,
-        cage_fit(spec, kin, &pose, &pose.fingertip_centroid(), radius),
+        fit_in(spec, kin, &pose, shape, &pose.fingertip_centroid()),
     )
 }
 
-/// How deep the hand of `pose` reaches into the sphere at `c` of `radius` (tips and phalanges),
-/// mm; negative when clear of it.
+/// How deep the hand of `pose` reaches into `shape` at `c` (tips and phalanges), mm; negative
+/// when clear of it.
 fn hand_depth_mm(
     spec: &HandSpec,
     kin: &Kinematics,
     pose: &HandPose,
+    shape: &Shape,
     c: &Point3<f64>,
-    radius: f64,
 ) -> f64 {
-    let f = cage_fit(spec, kin, pose, c, radius);
+    let f = fit_in(spec, kin, pose, shape, c);
     f.tip_gaps_mm
         .iter()
         .map(|g| -g)
@@ -346,7 +527,7 @@ fn hand_depth_mm(
 
 /// Step 5 of the module docs: each frame before the grasp frame `g` is drawn back along its
 /// closure (`q0 + s (q − q0)`, the largest `s` ≤ 1 by bisection) until the hand is clear of the
-/// sphere of `radius` at the grasp's placement; the share `s` never decreases up to `g`, and over
+/// `shape` at the grasp's placement; the share `s` never decreases up to `g`, and over
 /// the last `arrival` frames it rises at least linearly to 1, so that the final approach from
 /// clear of that sphere to the grasp pose takes that long instead of one frame.
 fn clear_approach(
@@ -354,7 +535,7 @@ fn clear_approach(
     kin: &Kinematics,
     mut frames: Vec<[f64; NUM_JOINTS]>,
     g: usize,
-    radius: f64,
+    shape: &Shape,
     arrival: usize,
 ) -> Vec<[f64; NUM_JOINTS]> {
     let rad = |f: &[f64; NUM_JOINTS]| f.map(f64::to_radians);
@@ -363,7 +544,7 @@ fn clear_approach(
     let at = |f: &[f64; NUM_JOINTS], s: f64| -> [f64; NUM_JOINTS] {
         std::array::from_fn(|j| q0[j] + s * (f[j] - q0[j]))
     };
-    let depth = |q: &[f64; NUM_JOINTS]| hand_depth_mm(spec, kin, &kin.forward(&rad(q)), &c, radius);
+    let depth = |q: &[f64; NUM_JOINTS]| hand_depth_mm(spec, kin, &kin.forward(&rad(q)), shape, &c);
     // the most of each frame's closure that stays clear
     let mut share: Vec<f64> = frames[..g]
         .iter()
@@ -403,22 +584,23 @@ fn clear_approach(
     frames
 }
 
-/// `motion` bound to `spec`'s hand so that its closure cages a sphere of `cfg.radius` (the
-/// module docs give the procedure).
+/// `motion` bound to `spec`'s hand so that its closure cages a sphere of `cfg.radius`, or the
+/// cube or cylinder `cfg.object` names (the module docs give the procedure).
 pub fn adapt_to_sphere(
     motion: &Motion,
     spec: &HandSpec,
     cfg: &AdaptConfig,
 ) -> Result<(Motion, AdaptReport)> {
     let kin = Kinematics::new(spec)?;
-    let (g, before) = placed_fit(spec, &kin, &motion.frames, cfg.radius);
+    let shape = cfg.object.shape(cfg.radius)?;
+    let (g, before) = placed_fit(spec, &kin, &motion.frames, &shape);
     let recorded = motion.frames[g];
     let pose = kin.forward(&recorded.map(f64::to_radians));
-    let cage = cage_sphere(
+    let cage = cage(
         spec,
         &recorded,
         pose.fingertip_centroid(),
-        cfg.radius,
+        &shape,
         cfg.weights,
         cfg.seed,
         cfg.max_evals,
@@ -448,7 +630,10 @@ pub fn adapt_to_sphere(
         })
         .collect();
     let mut frames = match cfg.clear_radius {
-        Some(r) => clear_approach(spec, &kin, frames, g, r, cfg.arrival_frames),
+        Some(r) => {
+            let clear = cfg.object.shape(r)?;
+            clear_approach(spec, &kin, frames, g, &clear, cfg.arrival_frames)
+        }
         None => frames,
     };
     if !(cfg.hold_seconds.is_finite() && cfg.hold_seconds >= 0.0) {
@@ -461,7 +646,7 @@ pub fn adapt_to_sphere(
     let hold = (cfg.hold_seconds * motion.fps).round() as usize;
     frames.extend(std::iter::repeat_n(last, hold));
     let adapted = Motion::new(motion.fps, frames).context("the adapted motion")?;
-    let (g2, after) = placed_fit(spec, &kin, &adapted.frames, cfg.radius);
+    let (g2, after) = placed_fit(spec, &kin, &adapted.frames, &shape);
     let abs: Vec<f64> = change.iter().map(|c| c.abs()).collect();
     Ok((
         adapted,
@@ -508,8 +693,9 @@ mod tests {
         assert_eq!(cleared.frames[g], plain.frames[g]);
         let rad = |f: &[f64; NUM_JOINTS]| f.map(f64::to_radians);
         let c = kin.forward(&rad(&plain.frames[g])).fingertip_centroid();
-        let depth =
-            |f: &[f64; NUM_JOINTS]| hand_depth_mm(&spec, &kin, &kin.forward(&rad(f)), &c, 0.04);
+        let depth = |f: &[f64; NUM_JOINTS]| {
+            hand_depth_mm(&spec, &kin, &kin.forward(&rad(f)), &Shape::sphere(0.04), &c)
+        };
         let inside = |frames: &[[f64; NUM_JOINTS]]| {
             frames[..g - 6].iter().filter(|f| depth(f) > 1e-6).count()
         };
@@ -564,6 +750,90 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The shapes' signed distances: known points on and off a cube's and a cylinder's
+    /// surfaces (the cylinder's axis across the palm, as the environment turns it), and the
+    /// ternary search along a segment against a dense sampling of it.
+    #[test]
+    fn the_shapes_distances_are_exact() {
+        let c = Point3::new(0.01, 0.02, 0.07);
+        let cube = CageObject::new(&ObjectConfig::default(), ObjectKind::Cube)
+            .shape(0.03)
+            .unwrap();
+        let cyl = CageObject::new(&ObjectConfig::default(), ObjectKind::Cylinder)
+            .shape(0.03)
+            .unwrap();
+        let at = |x: f64, y: f64, z: f64| c + Vector3::new(x, y, z);
+        for (shape, p, want) in [
+            (&cube, at(0.0, 0.0, 0.0), -0.03),
+            (&cube, at(0.05, 0.0, 0.0), 0.02),
+            (&cube, at(0.0, -0.01, 0.04), 0.01),
+            (&cube, at(0.04, 0.04, 0.0), 0.01 * 2f64.sqrt()),
+            // the cylinder's axis is the palm's X: its side at y, z = ±3 cm, its ends at x = ±3 cm
+            (&cyl, at(0.0, 0.05, 0.0), 0.02),
+            (&cyl, at(0.05, 0.0, 0.0), 0.02),
+            (&cyl, at(0.0, 0.0, -0.01), -0.02),
+        ] {
+            let got = shape.sdf(&c, &p);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "{:?} at {p}: {got}, want {want}",
+                shape.kind
+            );
+        }
+        let sphere = Shape::sphere(0.03);
+        for shape in [&cube, &cyl, &sphere] {
+            for (a, b) in [
+                (at(-0.06, 0.05, 0.01), at(0.07, 0.02, -0.02)),
+                (at(0.04, -0.04, 0.04), at(0.05, 0.06, -0.05)),
+                (at(0.0, 0.0, 0.0), at(0.08, 0.0, 0.0)),
+            ] {
+                let sampled = (0..=20_000)
+                    .map(|i| shape.sdf(&c, &(a + (b - a) * (i as f64 / 20_000.0))))
+                    .fold(f64::INFINITY, f64::min);
+                let got = shape.segment_sdf(&c, &a, &b);
+                assert!(
+                    (got - sampled).abs() < 1e-6,
+                    "{:?}: {got} against {sampled}",
+                    shape.kind
+                );
+            }
+        }
+    }
+
+    /// The bundled sphere closure, caged on the 6 cm cube instead: its recorded grasp pose
+    /// puts phalanges centimetres into the cube where the environment places it, the cube's
+    /// cage brings all five tips to within 4 mm of its faces with every phalanx within 2 mm of
+    /// its surface, and a mesh is refused.
+    #[test]
+    fn a_cube_cage_lays_the_tips_on_its_faces() {
+        let motion = crate::bundled::reference().unwrap().motion;
+        let spec = HandSpec::default();
+        let cfg = AdaptConfig {
+            object: CageObject::new(&ObjectConfig::default(), ObjectKind::Cube),
+            max_evals: 60_000,
+            ..AdaptConfig::default()
+        };
+        let (_, r) = adapt_to_sphere(&motion, &spec, &cfg).unwrap();
+        assert!(r.before.deepest_link_mm > 5.0, "{:?}", r.before);
+        assert!(
+            r.after.tip_gaps_mm.iter().all(|g| (-4.0..=0.5).contains(g)),
+            "{:?}",
+            r.after
+        );
+        assert!(r.after.deepest_link_mm < 2.0, "{:?}", r.after);
+        let mesh = AdaptConfig {
+            object: CageObject {
+                kind: ObjectKind::Mesh,
+                ..cfg.object
+            },
+            ..cfg
+        };
+        let e = adapt_to_sphere(&motion, &spec, &mesh)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("mesh"), "{e}");
     }
 
     /// `hold_seconds` appends the last frame for that long at the motion's rate, and changes

@@ -57,8 +57,22 @@ impl Reference {
         let sizes = file
             .size_variants(&path)?
             .into_iter()
-            .map(|(size, motion)| vg_env::SizeVariant { size, motion })
-            .collect();
+            .enumerate()
+            .map(|(i, (object, size, motion))| {
+                let kind: vg_env::ObjectKind = object
+                    .parse()
+                    .ok()
+                    .filter(|k| *k != vg_env::ObjectKind::Mesh)
+                    .with_context(|| {
+                        format!(
+                            "{}: sizes[{i}].object: {object:?} is not a primitive shape (expected \
+                             sphere, cube or cylinder)",
+                            path.display()
+                        )
+                    })?;
+                Ok(vg_env::SizeVariant { kind, size, motion })
+            })
+            .collect::<Result<_>>()?;
         Ok(Reference {
             sizes,
             sha256: crate::util::sha256_hex(&bytes),
