@@ -1561,20 +1561,11 @@ fn adapt_shapes_store_a_cube_variant_the_cube_plays() {
         shaped["hold_success"], 1.0,
         "the cube variant did not hold the cube"
     );
-    let err = fails(d, &["adapt", b, "-o", "g.json", "--shapes", "cube,mug"]);
-    assert!(err.contains("mug") && err.contains("primitive"), "{err}");
+    let err = fails(d, &["adapt", b, "-o", "g.json", "--shapes", "cube,cube"]);
+    assert!(err.contains("--shapes") && err.contains("twice"), "{err}");
     let err = fails(
         d,
-        &[
-            "adapt",
-            b,
-            "-o",
-            "g.json",
-            "--sizes",
-            "1",
-            "--drop-over",
-            "-1",
-        ],
+        &["adapt", b, "-o", "g.json", "--sizes", "1", "--drop-over=-1"],
     );
     assert!(err.contains("--drop-over"), "{err}");
     assert!(!d.join("g.json").exists());
