@@ -3,10 +3,10 @@ feedforward (zero finger residuals) and moves the palm after the object's observ
 against the baseline that keeps the palm still, on the same episodes.
 
 With ``[env.wrist] mode = "learned"`` the observation ends with the palm's offset from its start
-and the object's displacement from its nominal place, both in the start palm frame (m); the
-wrist's actions are palm speeds in [-1, 1] of ``max-speed``. The controller drives the first
-towards the second at full speed. It is an upper bound on nothing: it follows the object's
-centre, not the grasp's, and it cannot move the palm into the object.
+(in the start palm frame) and the object's offset from its nominal place as the moving palm sees
+it (its placement offset less the palm's), in m; the wrist's actions are palm speeds in [-1, 1]
+of ``max-speed``. The controller drives the second to zero at full speed. It follows the
+object's centre, not the grasp's, and it cannot move the palm into the object.
 
     python examples/python/oracle_wrist.py --config docs/sizes/settings.toml \\
         --reference docs/sizes/sphere-sizes.json --lambdas 0.5,0.75,1.0
@@ -23,14 +23,14 @@ import vgrasp
 
 def oracle(control_hz: float = 30.0, max_speed: float = 0.05, sign: float = 1.0):
     """The wrist controller, as a policy from the observation to actions in [-1, 1]; ``sign``
-    -1 moves the palm away from the object's displacement instead (a check of the frames)."""
+    -1 moves the palm away from the object instead (a check of the frames)."""
 
     step = max_speed / control_hz
 
     def policy(obs: np.ndarray) -> np.ndarray:
         a = np.zeros(20 + 3, dtype=np.float32)  # the 20 finger residuals, the 3 palm speeds
-        wrist, displacement = obs[-6:-3], obs[-3:]
-        a[-3:] = np.clip(sign * (displacement - wrist) / step, -1.0, 1.0)
+        seen = obs[-3:]  # the object's offset from its nominal place, from the moving palm
+        a[-3:] = np.clip(sign * seen / step, -1.0, 1.0)
         return a
 
     return policy
