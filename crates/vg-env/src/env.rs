@@ -51,7 +51,8 @@
 //! `±max-joint-velocity` (default 4 rad/s). A NaN action is an error. With a learned wrist
 //! three more values follow: the palm's translation velocity, m/s, in its start frame, clipped
 //! to `±wrist.max-speed`; the palm's offset from its start stays within `±wrist.max-offset` per
-//! axis ([`WristConfig`]). [`EnvConfig::act_dim`] says how many values an action has, and
+//! axis ([`WristConfig`]). With `wrist.follow` they correct a feedforward that moves the palm
+//! after the object's observed offset. [`EnvConfig::act_dim`] says how many values an action has, and
 //! [`EnvConfig::scale_actions`] maps a policy's `[-1, 1]` outputs onto them.
 //!
 //! # Episode
@@ -136,6 +137,12 @@ pub struct WristConfig {
     /// Largest palm speed per axis, m/s: a policy output of ±1 means this. Default 0.05
     /// (1.7 mm per control step at 30 Hz).
     pub max_speed: f64,
+    /// A learned wrist's feedforward: each control step the palm also moves toward the
+    /// object's offset from its nominal place as the palm sees it (the observation's last three
+    /// values, what the policy sees), as fast as `max-speed` allows, and the policy's wrist
+    /// action is a correction on top (their sum clipped to `max-speed`). With zero actions (the
+    /// no-learning baseline) the palm then follows the object. Default false. Not the paper's.
+    pub follow: bool,
 }
 
 impl Default for WristConfig {
@@ -144,6 +151,7 @@ impl Default for WristConfig {
             mode: WristMode::Fixed,
             max_offset: 0.01,
             max_speed: 0.05,
+            follow: false,
         }
     }
 }
@@ -365,6 +373,11 @@ impl EnvConfig {
         }
         pos("wrist.max-offset", self.wrist.max_offset)?;
         pos("wrist.max-speed", self.wrist.max_speed)?;
+        if self.wrist.follow && self.wrist.mode != WristMode::Learned {
+            return Err(EnvError::Config(
+                "env.wrist.follow: the palm follows the object only with mode = \"learned\"".into(),
+            ));
+        }
         if self.substeps == 0 {
             return Err(EnvError::Config("env.substeps: must be at least 1".into()));
         }
@@ -853,6 +866,9 @@ pub struct GraspEnv {
     nominal: Point3<f64>,
     /// The palm's offset from its start, in the start palm frame, m (zero with a fixed wrist).
     wrist: Vector3<f64>,
+    /// The object's offset from its nominal place as the palm saw it at the last observation,
+    /// m (the palm only translates, so along the start palm frame's axes).
+    seen: Vector3<f64>,
     /// In the hold phase: where the object was in the palm frame when its support was removed.
     release: Option<Vector3<f64>>,
     /// A physics step panicked this episode (the world is not to be stepped again).
@@ -918,6 +934,7 @@ impl GraspEnv {
             offset: Vector3::zeros(),
             nominal: Point3::origin(),
             wrist: Vector3::zeros(),
+            seen: Vector3::zeros(),
             release: None,
             panicked: false,
             cfg,
@@ -1194,8 +1211,14 @@ impl GraspEnv {
             // nothing would push them apart): along the palmar normal it keeps at least the
             // clearance of the placement rule
             let room = self.object_centre(self.offset).z - self.min_object_z();
+            let seen = self.seen;
             self.wrist = Vector3::from_fn(|i, _| {
-                let v = action[ACT_DIM + i].clamp(-w.max_speed, w.max_speed);
+                let follow = if w.follow {
+                    (seen[i] / dt).clamp(-w.max_speed, w.max_speed)
+                } else {
+                    0.0
+                };
+                let v = (follow + action[ACT_DIM + i]).clamp(-w.max_speed, w.max_speed);
                 (self.wrist[i] + v * dt).clamp(-w.max_offset, w.max_offset)
             });
             self.wrist.z = self.wrist.z.min(room.max(0.0));
@@ -1378,6 +1401,7 @@ impl GraspEnv {
     }
 
     fn write_obs(&mut self, m: &Measured) {
+        self.seen = m.com - self.nominal;
         let o = &mut self.obs;
         for i in 0..NUM_LINKS {
             let p = m.positions[i];
@@ -1416,7 +1440,7 @@ impl GraspEnv {
             k += 3;
         }
         if self.cfg.wrist.mode == WristMode::Learned {
-            let (w, d) = (self.wrist, m.com - self.nominal);
+            let (w, d) = (self.wrist, self.seen);
             o[k..k + 6].copy_from_slice(&[w.x, w.y, w.z, d.x, d.y, d.z].map(|v| v as f32));
         }
     }

@@ -1,5 +1,6 @@
 //! Behaviour of the grasp environment and the pool (issue 3).
 
+use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use vg_env::{
     ACT_DIM, ActionMode, EnvConfig, EnvPool, GraspEnv, HoldGrip, HoldResult, OBS_DIM, ObjectKind,
@@ -648,6 +649,53 @@ fn a_learned_wrist_takes_three_more_actions_and_moves_the_palm_within_its_bounds
         w.max_offset,
         "the offset stops at its bound"
     );
+}
+
+/// With `wrist.follow`, zero actions carry the palm to the displaced object: the offset the
+/// palm sees at reset is the placement noise's, and a few steps later the palm has moved by it
+/// and sees the object where it belongs; without `follow` the palm stays and keeps seeing it.
+/// `follow` on a fixed wrist is refused.
+#[test]
+fn a_following_wrist_carries_the_palm_to_the_displaced_object() {
+    let mut cfg = wrist_config();
+    cfg.object.position_noise = 0.005;
+    cfg.wrist.follow = true;
+    let seen = |obs: &[f32]| Vector3::from_fn(|i, _| f64::from(obs[OBS_DIM + 3 + i]));
+    let mut still_cfg = cfg.clone();
+    still_cfg.wrist.follow = false;
+    for seed in [1, 2, 3] {
+        let mut env = GraspEnv::new(cfg.clone(), HandSpec::default(), &reference()).unwrap();
+        let mut still =
+            GraspEnv::new(still_cfg.clone(), HandSpec::default(), &reference()).unwrap();
+        let placed = seen(env.reset(Some(seed)));
+        assert_eq!(placed, seen(still.reset(Some(seed))));
+        assert!(
+            placed.amax() > 1e-3,
+            "seed {seed}: placement offset {placed:?}"
+        );
+        let mut last = (Vector3::zeros(), Vector3::zeros());
+        for _ in 0..8 {
+            let obs = env.step(&[0.0; ACT_DIM + 3]).unwrap().obs.to_vec();
+            let still_obs = still.step(&[0.0; ACT_DIM + 3]).unwrap().obs.to_vec();
+            last = (seen(&obs), seen(&still_obs));
+        }
+        let (followed, stayed) = last;
+        assert!(
+            (env.wrist_offset() - placed).amax() < 2e-4,
+            "seed {seed}: the palm moved {:?}, the object sat {placed:?} off",
+            env.wrist_offset()
+        );
+        assert!(
+            followed.amax() < 2e-4,
+            "seed {seed}: still seen {followed:?} off"
+        );
+        assert_eq!(still.wrist_offset(), Vector3::zeros());
+        assert!((stayed - placed).amax() < 2e-4, "seed {seed}: {stayed:?}");
+    }
+    let mut fixed = cfg;
+    fixed.wrist.mode = vg_env::WristMode::Fixed;
+    let e = fixed.validate().unwrap_err().to_string();
+    assert!(e.contains("wrist.follow"), "{e}");
 }
 
 #[test]
