@@ -566,6 +566,18 @@ pub fn train(args: &TrainArgs, progress: bool) -> Result<()> {
                 }
             }
         }
+        if let (true, Some(b)) = (target.keep_best && !report.stopped, report.best_check) {
+            eprintln!(
+                "kept the policy of the best check (target.keep-best), at step {}: validation \
+                 hold {}, η {} of the baseline's{}; the last iteration's is policy-last.json",
+                b.step,
+                b.hold
+                    .map_or("–".to_string(), |h| format!("{:.1}%", 100.0 * h)),
+                b.eta_vs_baseline
+                    .map_or("–".to_string(), |r| format!("{r:.2}")),
+                if b.met { " (target met)" } else { "" }
+            );
+        }
     }
     Ok(())
 }

@@ -60,6 +60,14 @@ pub struct TargetConfig {
     /// 2000-2009); the baseline plays them once, when the first check is made.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eta_vs_baseline: Option<f64>,
+    /// Keep the policy of the best check, not the last iteration's: a run folder's
+    /// `policy.json` is then the policy at the check with the best validation figures (one that
+    /// met the target before one that did not, then the higher validation hold, then the lower
+    /// η against the baseline's), and `policy-last.json` the last iteration's. The validation
+    /// episodes (seeds 2000-2009) are never a report's, so this selects a model as early
+    /// stopping does, on held-out episodes. Needs `hold` or `eta-vs-baseline`. A resumed run
+    /// ranks the checks of its own session. Default false.
+    pub keep_best: bool,
     /// sha256 of the reference motion these thresholds are set for: training on another
     /// reference checks no target (and says so). Unset: the thresholds apply to any reference.
     /// The bundled settings set it to the bundled sphere grasp's.
@@ -89,6 +97,7 @@ impl Default for TargetConfig {
             eta: 0.015,
             hold: None,
             eta_vs_baseline: None,
+            keep_best: false,
             reference_sha256: None,
         }
     }
@@ -115,6 +124,12 @@ impl TargetConfig {
             && !(r.is_finite() && r > 0.0)
         {
             bail!("target.eta-vs-baseline: must be > 0, got {r}");
+        }
+        if self.keep_best && self.hold.is_none() && self.eta_vs_baseline.is_none() {
+            bail!(
+                "target.keep-best: the best check is judged on the validation episodes; set \
+                 target.hold or target.eta-vs-baseline"
+            );
         }
         Ok(())
     }

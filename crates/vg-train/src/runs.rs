@@ -34,8 +34,14 @@ use crate::{MetricsSink, Progress, RunConfig, StopToken, TrainReport, Trainer};
 pub const METRICS_FILE: &str = "metrics.csv";
 /// The checkpoint of a run folder, saved after every iteration.
 pub const CHECKPOINT_FILE: &str = "checkpoint.json";
-/// The trained policy of a run folder, written once the budget is spent.
+/// The trained policy of a run folder, written once the budget is spent (with `[target]
+/// keep-best`, the best check's).
 pub const POLICY_FILE: &str = "policy.json";
+/// With `[target] keep-best`, the best check's policy as training goes, and at its end a copy
+/// of it is `policy.json`.
+pub const BEST_POLICY_FILE: &str = "policy-best.json";
+/// With `[target] keep-best`, the last iteration's policy.
+pub const LAST_POLICY_FILE: &str = "policy-last.json";
 /// The settings of a run folder.
 pub const CONFIG_FILE: &str = "config.toml";
 
@@ -76,6 +82,7 @@ impl RunFolder {
         let mut trainer = Trainer::new(cfg, hand, reference)?;
         write_atomic(&self.dir.join(REFERENCE_FILE), &bytes)?;
         trainer.save_checkpoints_to(self.checkpoint());
+        trainer.save_best_to(self.dir.join(BEST_POLICY_FILE));
         Ok(trainer)
     }
 
@@ -133,12 +140,15 @@ impl RunFolder {
             write_atomic(&copy, &bytes)?;
         }
         trainer.save_checkpoints_to(ckpt);
+        trainer.save_best_to(self.dir.join(BEST_POLICY_FILE));
         Ok(trainer)
     }
 
     /// Trains until the budget is spent or `stop` is asked: every iteration's metrics go to
     /// the folder's metrics.csv (appended to on a resumed run, keeping its columns) and to
-    /// `sink`; then curves.png is drawn and, unless stopped, policy.json written.
+    /// `sink`; then curves.png is drawn and, unless stopped, policy.json written: the last
+    /// iteration's, or with `[target] keep-best` the best check's (the last iteration's then goes
+    /// to policy-last.json).
     pub fn train(
         &self,
         trainer: &mut Trainer,
@@ -162,7 +172,20 @@ impl RunFolder {
             &self.dir.join("curves.png"),
         )?;
         if !report.stopped {
-            trainer.save_policy(self.dir.join(POLICY_FILE))?;
+            match report.best_check {
+                Some(_) if trainer.config().target.keep_best => {
+                    trainer.save_policy(self.dir.join(LAST_POLICY_FILE))?;
+                    let best =
+                        std::fs::read(self.dir.join(BEST_POLICY_FILE)).with_context(|| {
+                            format!(
+                                "{}: cannot read the best check's policy",
+                                self.dir.display()
+                            )
+                        })?;
+                    write_atomic(&self.dir.join(POLICY_FILE), &best)?;
+                }
+                _ => trainer.save_policy(self.dir.join(POLICY_FILE))?,
+            }
         }
         Ok(report)
     }

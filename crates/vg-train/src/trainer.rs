@@ -59,6 +59,26 @@ pub struct TargetCheck {
     pub met: bool,
 }
 
+impl TargetCheck {
+    /// Whether this check is better than `other` for [`TargetConfig::keep_best`]: it met the
+    /// target where `other` did not; or both or neither did and its validation hold is higher;
+    /// or the holds are equal and its η against the baseline's is lower (no η counts as the
+    /// worst).
+    pub fn better_than(&self, other: &TargetCheck) -> bool {
+        let ratio = |c: &TargetCheck| c.eta_vs_baseline.unwrap_or(f64::INFINITY);
+        let hold = |c: &TargetCheck| c.hold.unwrap_or(0.0);
+        match (self.met, other.met) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => match hold(self).total_cmp(&hold(other)) {
+                std::cmp::Ordering::Greater => true,
+                std::cmp::Ordering::Less => false,
+                std::cmp::Ordering::Equal => ratio(self) < ratio(other),
+            },
+        }
+    }
+}
+
 /// What a [`MetricsSink`] hears after each iteration.
 pub struct Progress<'a> {
     /// Env steps so far (over every session of the run).
@@ -112,6 +132,8 @@ pub struct TrainReport {
     pub first_met: Option<(u64, f64)>,
     /// The latest target check.
     pub last_check: Option<TargetCheck>,
+    /// The best check this session, whose policy was kept ([`TargetConfig::keep_best`]).
+    pub best_check: Option<TargetCheck>,
 }
 
 /// A training run: the settings, the env pool and the learner.
@@ -122,6 +144,8 @@ pub struct Trainer {
     ppo: Ppo,
     target_on: bool,
     checkpoint: Option<PathBuf>,
+    /// Where [`Trainer::save_best_to`] keeps the best check's policy, and that check.
+    best: Option<(PathBuf, Option<TargetCheck>)>,
     last_check: Option<TargetCheck>,
     first_met: Option<(u64, f64)>,
     /// The no-learning baseline's validation figures, played at the first check that needs them.
@@ -211,6 +235,7 @@ impl Trainer {
             ppo,
             target_on,
             checkpoint: None,
+            best: None,
             last_check: None,
             first_met: None,
             baseline_validation: std::sync::OnceLock::new(),
@@ -221,6 +246,17 @@ impl Trainer {
     /// [`Trainer::resume`].
     pub fn save_checkpoints_to(&mut self, path: impl Into<PathBuf>) {
         self.checkpoint = Some(path.into());
+    }
+
+    /// With [`TargetConfig::keep_best`], saves the policy of each check better than the ones
+    /// before it to `path` (atomically, as [`Trainer::save_policy`] does).
+    pub fn save_best_to(&mut self, path: impl Into<PathBuf>) {
+        self.best = Some((path.into(), None));
+    }
+
+    /// The best check so far whose policy [`Trainer::save_best_to`] kept.
+    pub fn best_check(&self) -> Option<TargetCheck> {
+        self.best.as_ref().and_then(|(_, c)| *c)
     }
 
     /// The run's settings.
@@ -365,6 +401,13 @@ impl Trainer {
         let (sim, eta, hold, eta_ratio, met) = if due {
             let c = self.check_target()?;
             self.last_check = Some(c);
+            if self.cfg.target.keep_best
+                && let Some((path, best)) = &mut self.best
+                && best.is_none_or(|b| c.better_than(&b))
+            {
+                self.ppo.save(&*path)?;
+                *best = Some(c);
+            }
             if c.met && self.first_met.is_none() {
                 self.first_met = Some((c.step, session_start.elapsed().as_secs_f64()));
             }
@@ -421,6 +464,7 @@ impl Trainer {
             seconds: start.elapsed().as_secs_f64(),
             first_met: self.first_met,
             last_check: self.last_check,
+            best_check: self.best_check(),
         })
     }
 

@@ -288,3 +288,81 @@ fn the_example_trains_and_evaluates_from_library_code() {
     let diff: serde_json::Value = serde_json::from_str(last).unwrap();
     assert!(diff["sim"].is_f64(), "{last}");
 }
+
+/// With `[target] keep-best`, a run folder's policy.json is the policy of the best check by
+/// [`vg_train::TargetCheck::better_than`] (policy-best.json as it trains), and policy-last.json
+/// the last iteration's; the rule ranks a met target first, then the validation hold, then
+/// the lower η against the baseline's; and keep-best without a validation target is refused.
+#[test]
+fn keep_best_keeps_the_policy_of_the_best_check() {
+    let mut cfg = small(4, 3);
+    cfg.target.every = 1;
+    cfg.target.sim = 0.0;
+    cfg.target.eta = 1e9;
+    cfg.target.hold = Some(0.9);
+    cfg.target.eta_vs_baseline = Some(0.5);
+    cfg.target.keep_best = true;
+    let dir = tempfile::tempdir().unwrap();
+    let folder = vg_train::runs::RunFolder::new(dir.path());
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = folder
+        .start(cfg.clone(), &hand, Reference::bundled().unwrap())
+        .unwrap();
+    let mut seen: Vec<Metrics> = Vec::new();
+    let r = folder.train(&mut t, &mut seen, &StopToken::new()).unwrap();
+    assert_eq!(seen.len(), 3);
+    // the checks, as the metrics recorded them
+    let checks: Vec<vg_train::TargetCheck> = seen
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let f = |k: &str| m.get(k).unwrap();
+            let ratio = f("target/eta_vs_baseline");
+            vg_train::TargetCheck {
+                step: (i as u64 + 1) * (4 * cfg.ppo.num_steps) as u64,
+                sim: f("target/sim"),
+                eta: None,
+                hold: Some(f("target/hold")),
+                eta_vs_baseline: (!ratio.is_nan()).then_some(ratio),
+                met: f("target/met") == 1.0,
+            }
+        })
+        .collect();
+    let mut best = checks[0];
+    for c in &checks[1..] {
+        if c.better_than(&best) {
+            best = *c;
+        }
+    }
+    let b = r.best_check.expect("a best check");
+    assert_eq!(b.step, best.step, "{checks:?}");
+    let read = |name: &str| std::fs::read(dir.path().join(name)).unwrap();
+    assert_eq!(read("policy.json"), read("policy-best.json"));
+    let last = read("policy-last.json");
+    if b.step == r.global_step {
+        assert_eq!(last, read("policy.json"), "the best check is the last one");
+    }
+    // the ranking
+    let c = |met, hold, ratio| vg_train::TargetCheck {
+        step: 0,
+        sim: 1.0,
+        eta: None,
+        hold: Some(hold),
+        eta_vs_baseline: ratio,
+        met,
+    };
+    assert!(c(true, 0.5, Some(0.9)).better_than(&c(false, 1.0, Some(0.1))));
+    assert!(c(false, 0.8, None).better_than(&c(false, 0.7, Some(0.1))));
+    assert!(c(false, 0.8, Some(0.4)).better_than(&c(false, 0.8, Some(0.5))));
+    assert!(c(false, 0.8, Some(0.5)).better_than(&c(false, 0.8, None)));
+    assert!(!c(false, 0.8, Some(0.5)).better_than(&c(false, 0.8, Some(0.5))));
+    let mut bad = cfg.target.clone();
+    bad.hold = None;
+    bad.eta_vs_baseline = None;
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("target.keep-best")
+    );
+}
