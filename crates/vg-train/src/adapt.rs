@@ -347,25 +347,8 @@ pub fn cage_sphere(
     )
 }
 
-/// [`cage_sphere`] for any primitive of the object library: `object` at half-size `radius`
-/// (m; half a cube's edge), its tips' gaps and the phalanges' depths measured against that
-/// shape (a cube's faces and edges, a cylinder's side and ends) in the orientation the
-/// environment gives it, and the shape `2 mm` clear of the palm's face.
-#[allow(clippy::too_many_arguments)]
-pub fn cage_object(
-    spec: &HandSpec,
-    anchor_deg: &[f64; NUM_JOINTS],
-    centre0: Point3<f64>,
-    object: &CageObject,
-    radius: f64,
-    weights: CageWeights,
-    seed: u64,
-    max_evals: u64,
-) -> Result<CagePose> {
-    let shape = object.shape(radius)?;
-    cage(spec, anchor_deg, centre0, &shape, weights, seed, max_evals)
-}
-
+/// [`cage_sphere`] for any primitive `shape` ([`AdaptConfig::object`] picks it for
+/// [`adapt_to_sphere`]).
 fn cage(
     spec: &HandSpec,
     anchor_deg: &[f64; NUM_JOINTS],
