@@ -20,6 +20,16 @@ fn small(agents: usize, iterations: u64) -> RunConfig {
     cfg
 }
 
+/// [`small`] with a target check after every iteration whose noiseless Sim and η thresholds are
+/// out of the way, for the validation thresholds a test sets.
+fn validated(agents: usize, iterations: u64) -> RunConfig {
+    let mut cfg = small(agents, iterations);
+    cfg.target.every = 1;
+    cfg.target.sim = 0.0;
+    cfg.target.eta = 1e9;
+    cfg
+}
+
 /// Stops its token after `after` iterations; keeps the steps it saw.
 struct StopAfter {
     after: usize,
@@ -168,10 +178,7 @@ fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_t
 
 #[test]
 fn a_hold_target_checks_the_validation_episodes() {
-    let mut cfg = small(4, 1);
-    cfg.target.every = 1;
-    cfg.target.sim = 0.0;
-    cfg.target.eta = 1e9;
+    let mut cfg = validated(4, 1);
     cfg.target.hold = Some(0.0);
     let hand = hand_spec(&cfg.hand).unwrap();
     let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
@@ -200,10 +207,7 @@ fn a_hold_target_checks_the_validation_episodes() {
 
 #[test]
 fn an_eta_target_is_judged_against_the_baseline_on_the_validation_episodes() {
-    let mut cfg = small(4, 1);
-    cfg.target.every = 1;
-    cfg.target.sim = 0.0;
-    cfg.target.eta = 1e9;
+    let mut cfg = validated(4, 1);
     cfg.target.eta_vs_baseline = Some(0.5);
     let hand = hand_spec(&cfg.hand).unwrap();
     let mut t = Trainer::new(cfg, &hand, Reference::bundled().unwrap()).unwrap();
@@ -295,10 +299,7 @@ fn the_example_trains_and_evaluates_from_library_code() {
 /// the lower η against the baseline's; and keep-best without a validation target is refused.
 #[test]
 fn keep_best_keeps_the_policy_of_the_best_check() {
-    let mut cfg = small(4, 3);
-    cfg.target.every = 1;
-    cfg.target.sim = 0.0;
-    cfg.target.eta = 1e9;
+    let mut cfg = validated(4, 3);
     cfg.target.hold = Some(0.9);
     cfg.target.eta_vs_baseline = Some(0.5);
     cfg.target.keep_best = true;
