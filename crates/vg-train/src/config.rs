@@ -60,6 +60,14 @@ pub struct TargetConfig {
     /// 2000-2009); the baseline plays them once, when the first check is made.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eta_vs_baseline: Option<f64>,
+    /// The objects whose validation episodes [`TargetConfig::hold`] and
+    /// [`TargetConfig::eta_vs_baseline`] judge; each must be one the run trains on. Empty (the
+    /// default): `object` alone. With several, each object plays its own validation episodes
+    /// and the check takes the worst of them: the lowest hold, the highest η against the
+    /// baseline's, and every object's grasp rate at least the baseline's on it. A check then
+    /// costs 60 episodes an object.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub validate_on: Vec<ObjectKind>,
     /// Keep the policy of the best check, not the last iteration's: a run folder's
     /// `policy.json` is then the policy at the check with the best validation figures (one that
     /// met the target before one that did not, then the higher validation hold, then the lower
@@ -97,6 +105,7 @@ impl Default for TargetConfig {
             eta: 0.015,
             hold: None,
             eta_vs_baseline: None,
+            validate_on: Vec::new(),
             keep_best: false,
             reference_sha256: None,
         }
@@ -131,7 +140,28 @@ impl TargetConfig {
                  target.hold or target.eta-vs-baseline"
             );
         }
+        if !self.validate_on.is_empty() && self.hold.is_none() && self.eta_vs_baseline.is_none() {
+            bail!(
+                "target.validate-on: names the objects of the validation episodes; set \
+                 target.hold or target.eta-vs-baseline"
+            );
+        }
+        for (i, k) in self.validate_on.iter().enumerate() {
+            if self.validate_on[..i].contains(k) {
+                bail!("target.validate-on: {} is named twice", k.name());
+            }
+        }
         Ok(())
+    }
+
+    /// The objects of the validation episodes: [`TargetConfig::validate_on`], or `object`
+    /// when it is empty.
+    pub fn validation_objects(&self) -> Vec<ObjectKind> {
+        if self.validate_on.is_empty() {
+            vec![self.object]
+        } else {
+            self.validate_on.clone()
+        }
     }
 
     /// Whether these thresholds are set for the reference with digest `sha256`.
@@ -174,6 +204,17 @@ impl TargetConfig {
     pub fn describe(&self) -> String {
         // percentages rounded past float noise (0.07 prints 7, not 7.000000000000001)
         let pct = |v: f64| (v * 1e8).round() / 1e6;
+        let on = match self.validate_on.as_slice() {
+            [] => String::new(),
+            kinds => format!(
+                " (the worst of {})",
+                kinds
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        };
         format!(
             "{} λ {}, no placement noise: Sim ≥ {}%, η ≤ {}%{}{}",
             self.object.name(),
@@ -181,11 +222,11 @@ impl TargetConfig {
             pct(self.sim),
             pct(self.eta),
             self.hold.map_or(String::new(), |h| format!(
-                "; validation hold over λ 0.5-1.0 ≥ {}%",
+                "; validation hold over λ 0.5-1.0{on} ≥ {}%",
                 pct(h)
             )),
             self.eta_vs_baseline.map_or(String::new(), |r| format!(
-                "; validation η ≤ {}% of the no-learning baseline's, grasp rate ≥ its",
+                "; validation η{on} ≤ {}% of the no-learning baseline's, grasp rate ≥ its",
                 pct(r)
             ))
         )
@@ -200,6 +241,15 @@ impl RunConfig {
             .validate()
             .map_err(|e| anyhow::anyhow!("ppo: {e}"))?;
         self.target.validate()?;
+        let kinds = &self.env.object.kinds;
+        if let Some(k) = self.target.validate_on.iter().find(|k| !kinds.contains(k)) {
+            let trained: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+            bail!(
+                "target.validate-on: {} is not an object this run trains on (env.object.kinds: {})",
+                k.name(),
+                trained.join(", ")
+            );
+        }
         if self.agents == 0 {
             bail!("agents: must be at least 1");
         }

@@ -148,8 +148,9 @@ pub struct Trainer {
     best: Option<(PathBuf, Option<TargetCheck>)>,
     last_check: Option<TargetCheck>,
     first_met: Option<(u64, f64)>,
-    /// The no-learning baseline's validation figures, played at the first check that needs them.
-    baseline_validation: std::sync::OnceLock<Validation>,
+    /// The no-learning baseline's validation figures, one per validation object
+    /// ([`TargetConfig::validation_objects`]), played at the first check that needs them.
+    baseline_validation: std::sync::OnceLock<Vec<Validation>>,
 }
 
 impl Trainer {
@@ -339,40 +340,71 @@ impl Trainer {
         };
         let (s, _) = evaluate(&case, &driver, "target", false)?;
         let wanted = t.hold.is_some() || t.eta_vs_baseline.is_some();
-        let ours = if wanted {
-            Some(validate(&case, &driver)?)
+        let objects = t.validation_objects();
+        let ours: Option<Vec<Validation>> = if wanted {
+            Some(
+                objects
+                    .iter()
+                    .map(|&kind| validate(&EvalCase { kind, ..case }, &driver))
+                    .collect::<Result<_>>()?,
+            )
         } else {
             None
         };
-        let base = match t.eta_vs_baseline {
+        let base: Option<Vec<Validation>> = match t.eta_vs_baseline {
             None => None,
             Some(_) => Some(match self.baseline_validation.get() {
-                Some(v) => *v,
+                Some(v) => v.clone(),
                 None => {
                     let env = crate::baseline_env(case.env);
-                    let v = validate(&EvalCase { env: &env, ..case }, &Driver::Zero)?;
-                    *self.baseline_validation.get_or_init(|| v)
+                    let v = objects
+                        .iter()
+                        .map(|&kind| {
+                            validate(
+                                &EvalCase {
+                                    env: &env,
+                                    kind,
+                                    ..case
+                                },
+                                &Driver::Zero,
+                            )
+                        })
+                        .collect::<Result<Vec<_>>>()?;
+                    self.baseline_validation.get_or_init(|| v).clone()
                 }
             }),
         };
-        let hold = t.hold.and(ours.map(|v| v.hold));
-        let eta_vs_baseline = match (ours.and_then(|v| v.eta), base.and_then(|b| b.eta)) {
-            (Some(e), Some(b)) if b > 0.0 => Some(e / b),
-            _ => None,
-        };
+        // the worst validation object decides: the lowest hold, the highest η ratio (none when
+        // any object's is none), every object's η and grasp rate against its own baseline
+        let hold = t.hold.and(
+            ours.as_ref()
+                .map(|v| v.iter().map(|v| v.hold).fold(f64::INFINITY, f64::min)),
+        );
+        let eta_vs_baseline = ours.as_ref().and_then(|ours| {
+            let base = base.as_ref()?;
+            ours.iter()
+                .zip(base)
+                .try_fold(0.0_f64, |worst, (o, b)| match (o.eta, b.eta) {
+                    (Some(e), Some(b)) if b > 0.0 => Some(worst.max(e / b)),
+                    _ => None,
+                })
+        });
+        let eta_ok = (0..objects.len())
+            .all(|i| t.eta_met(ours.as_ref().map(|v| &v[i]), base.as_ref().map(|v| &v[i])));
         Ok(TargetCheck {
             step: self.ppo.global_step(),
             sim: s.sim,
             eta: s.eta,
             hold,
             eta_vs_baseline,
-            met: t.met(s.sim, s.eta) && t.hold_met(hold) && t.eta_met(ours.as_ref(), base.as_ref()),
+            met: t.met(s.sim, s.eta) && t.hold_met(hold) && eta_ok,
         })
     }
 
-    /// The no-learning baseline's validation figures, once a target check has played them.
-    pub fn baseline_validation(&self) -> Option<Validation> {
-        self.baseline_validation.get().copied()
+    /// The no-learning baseline's validation figures, one per validation object
+    /// ([`TargetConfig::validation_objects`]), once a target check has played them.
+    pub fn baseline_validation(&self) -> Option<&[Validation]> {
+        self.baseline_validation.get().map(Vec::as_slice)
     }
 
     /// One PPO iteration (collect, update), the metrics of the episodes that ended in it, the

@@ -142,6 +142,16 @@ fn the_target_is_checked_when_due_and_only_for_its_reference() {
 /// The validation figures of `driver` on `cfg`'s environment `env`, pooled as the target check
 /// pools them.
 fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_train::Validation {
+    validation_of(t, env, driver, t.config().target.object)
+}
+
+/// [`validation`] on the object `kind`.
+fn validation_of(
+    t: &Trainer,
+    env: &vg_env::EnvConfig,
+    driver: &Driver<'_>,
+    kind: vg_env::ObjectKind,
+) -> vg_train::Validation {
     let cfg = t.config();
     let (mut held, mut grasped, mut eta, mut n) = (0, 0, 0.0, 0);
     for lambda in VALIDATION_LAMBDAS {
@@ -150,7 +160,7 @@ fn validation(t: &Trainer, env: &vg_env::EnvConfig, driver: &Driver<'_>) -> vg_t
             hand: &cfg.hand,
             reference: &t.reference().motion,
             sizes: &t.reference().sizes,
-            kind: cfg.target.object,
+            kind,
             lambda,
             jitter: VALIDATION_JITTER,
             episodes: VALIDATION_EPISODES,
@@ -219,7 +229,7 @@ fn an_eta_target_is_judged_against_the_baseline_on_the_validation_episodes() {
     let base = validation(&t, &vg_train::baseline_env(&cfg.env), &Driver::Zero);
     assert_eq!(
         t.baseline_validation(),
-        Some(base),
+        Some(&[base][..]),
         "played once, the same episodes"
     );
     assert!(c.hold.is_none(), "no hold was asked for");
@@ -263,6 +273,57 @@ fn an_eta_target_is_judged_against_the_baseline_on_the_validation_episodes() {
             .to_string()
             .contains("target.eta-vs-baseline")
     );
+}
+
+/// `[target] validate-on` plays the validation episodes of each object and judges the worst:
+/// the lowest hold, the highest η against each object's own baseline; objects the run does not
+/// train on, or a list without a validation target, are refused.
+#[test]
+fn validating_on_several_objects_judges_the_worst_of_them() {
+    use vg_env::ObjectKind::{Cube, Cylinder, Sphere};
+    let mut cfg = validated(4, 1);
+    cfg.env.object.kinds = vec![Sphere, Cube];
+    cfg.target.hold = Some(0.0);
+    cfg.target.eta_vs_baseline = Some(0.5);
+    cfg.target.validate_on = vec![Sphere, Cube];
+    assert!(cfg.target.describe().contains("the worst of sphere, cube"));
+    let hand = hand_spec(&cfg.hand).unwrap();
+    let mut t = Trainer::new(cfg.clone(), &hand, Reference::bundled().unwrap()).unwrap();
+    let r = t.run(&mut (), &StopToken::new()).unwrap();
+    let c = r.last_check.expect("checked");
+    let env = t.config().env.clone();
+    let driver = Driver::Policy { policy: t.policy() };
+    let ours = [Sphere, Cube].map(|k| validation_of(&t, &env, &driver, k));
+    let base_env = vg_train::baseline_env(&env);
+    let base = [Sphere, Cube].map(|k| validation_of(&t, &base_env, &Driver::Zero, k));
+    assert_eq!(t.baseline_validation(), Some(&base[..]), "one per object");
+    assert_eq!(c.hold, Some(ours[0].hold.min(ours[1].hold)));
+    let ratio = |o: &vg_train::Validation, b: &vg_train::Validation| match (o.eta, b.eta) {
+        (Some(e), Some(b)) => Some(e / b),
+        _ => None,
+    };
+    let worst = match (ratio(&ours[0], &base[0]), ratio(&ours[1], &base[1])) {
+        (Some(a), Some(b)) => Some(a.max(b)),
+        _ => None,
+    };
+    assert_eq!(c.eta_vs_baseline, worst);
+    let each = (0..2).all(|i| cfg.target.eta_met(Some(&ours[i]), Some(&base[i])));
+    assert_eq!(c.met, c.eta.is_some() && each);
+
+    let mut bad = cfg.clone();
+    bad.target.validate_on = vec![Sphere, Cylinder];
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("target.validate-on") && e.contains("cylinder"),
+        "{e}"
+    );
+    bad.target.validate_on = vec![Cube, Cube];
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("named twice"), "{e}");
+    bad.target.validate_on = vec![Cube];
+    (bad.target.hold, bad.target.eta_vs_baseline) = (None, None);
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("target.validate-on"), "{e}");
 }
 
 #[test]
