@@ -224,6 +224,72 @@ fn shared_keypoints_and_bvh() {
     );
 }
 
+/// The smoothness target on the recordings (issue 20): jitter (the mean absolute second
+/// difference) down by at least half from the raw angles to the final ones, on the shared
+/// video's keypoints and on both ManipNet grasps, within Table 1's limits and without
+/// staircasing (no more frames that do not move than the raw angles have); binding alone
+/// (`--smooth 0`, the paper's final stage) leaves more of it.
+#[test]
+fn the_final_stage_halves_the_recordings_jitter() {
+    let video = shared("hand-video/human_joint_right.json");
+    let takes = [("mug1", "mug1"), ("cube_med2", "cube_med")].map(|(take, object)| {
+        shared(&format!("manipnet/{take}/rightHand.bvh")).map(|hand| {
+            let track = shared(&format!("manipnet/{take}/{object}.bvh")).unwrap();
+            vec![
+                hand.to_str().unwrap().to_string(),
+                "--object-track".into(),
+                track.to_str().unwrap().to_string(),
+                "--grasp".into(),
+                "auto".into(),
+            ]
+        })
+    });
+    let inputs: Vec<Vec<String>> =
+        std::iter::once(video.map(|v| vec![v.to_str().unwrap().to_string()]))
+            .chain(takes)
+            .flatten()
+            .collect();
+    let dir = tempfile::tempdir().unwrap();
+    for input in inputs {
+        let report = |smooth: Option<&str>| {
+            let mut args: Vec<&str> = vec!["reconstruct"];
+            args.extend(input.iter().map(String::as_str));
+            args.extend(["-o", "r.json", "--report", "rep.json"]);
+            if let Some(s) = smooth {
+                args.extend(["--smooth", s]);
+            }
+            ok(dir.path(), &args);
+            json(&dir.path().join("rep.json"))
+        };
+        let rep = report(None);
+        let stages = rep["stages"].as_array().unwrap();
+        let (raw, last) = (&stages[0], &stages[3]);
+        let jitter = |s: &serde_json::Value| s["jitter_deg"].as_f64().unwrap();
+        let still = |s: &serde_json::Value| s["still_share"].as_f64().unwrap();
+        assert!(
+            jitter(last) <= 0.5 * jitter(raw),
+            "{}: jitter {} -> {}",
+            input[0],
+            jitter(raw),
+            jitter(last)
+        );
+        assert_eq!(last["limit_violations"]["count"], 0, "{}", input[0]);
+        assert!(
+            still(last) <= still(raw) + 1e-3,
+            "{}: still joint-frames {} -> {}",
+            input[0],
+            still(raw),
+            still(last)
+        );
+        let bound = report(Some("0"));
+        assert!(
+            jitter(&bound["stages"][3]) > jitter(last),
+            "{}: binding alone leaves more jitter",
+            input[0]
+        );
+    }
+}
+
 #[test]
 fn bad_inputs_fail_cleanly_without_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -1390,22 +1456,33 @@ fn adapt_binds_the_manipnet_grasps_to_the_training_sphere() {
                 .unwrap()
         };
         if take == "cube_med2" {
-            // the box's window ends as its fingers close: held 0.5 s longer, the noiseless
-            // baseline closes all five tips on the λ 0.9 sphere, which it never does without
+            // the box's window ends as its fingers close, faster than the motors: bound alone
+            // (`--smooth 0`), the noiseless baseline never closes all five tips on the λ 0.9
+            // sphere; held 0.5 s longer it does, and so it does when the final stage smooths
+            // the closure over more frames (the default)
+            let (g0, _) = reconstruct_take_grasp(take, object, &["--smooth", "0"]).unwrap();
+            let d0 = g0.path();
+            ok_json(d0, &["adapt", "g.json", "-o", "a.json", "--json"]);
             ok_json(
-                d,
+                d0,
                 &["adapt", "g.json", "-o", "h.json", "--hold", "0.5", "--json"],
             );
-            let h = json(&d.join("h.json"));
+            let (a0, h) = (json(&d0.join("a.json")), json(&d0.join("h.json")));
             let frames = |v: &serde_json::Value| v["frames"].as_array().unwrap().clone();
-            assert_eq!(frames(&h).len(), frames(&a).len() + 15);
-            assert_eq!(frames(&h).last(), frames(&a).last());
+            assert_eq!(frames(&h).len(), frames(&a0).len() + 15);
+            assert_eq!(frames(&h).last(), frames(&a0).last());
+            let grasp0 = |reference: &str| {
+                noiseless_baseline(d0, reference, "0.9")["grasp_rate"]
+                    .as_f64()
+                    .unwrap()
+            };
+            assert_eq!(grasp0("a.json"), 0.0, "the box grasped without the hold");
+            assert_eq!(grasp0("h.json"), 1.0, "the held box did not grasp");
             assert_eq!(
                 grasp("a.json", "0.9"),
-                0.0,
-                "the box grasped without the hold"
+                1.0,
+                "the smoothed box did not grasp"
             );
-            assert_eq!(grasp("h.json", "0.9"), 1.0, "the held box did not grasp");
         }
         if take == "mug1" {
             let grasp = |reference: &str| grasp(reference, "0.75");

@@ -163,6 +163,12 @@ pub struct ReconstructArgs {
     /// Random seed of the CMA-ES (overrides the config).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Weight of the second differences in the final stage (overrides `[final] smooth`): 0
+    /// only binds the angles to Table 1's limits (the paper's); above 0, the nearest motion
+    /// within the limits with that penalty on its second differences (not the paper's; see
+    /// docs/reconstruction.md).
+    #[arg(long)]
+    pub smooth: Option<f64>,
     /// Also write the keypoints of a video input here.
     #[arg(long)]
     pub keypoints_out: Option<PathBuf>,
@@ -246,11 +252,14 @@ where
 }
 
 fn load_config(args: &ReconstructArgs) -> Result<ReconstructConfig> {
-    let cfg = match &args.config {
+    let mut cfg = match &args.config {
         Some(p) => ReconstructConfig::read(p)?,
         None => ReconstructConfig::default(),
     }
     .with_cmaes_overrides(args.windows, args.window_frames, args.budget, args.seed);
+    if let Some(s) = args.smooth {
+        cfg.final_stage.smooth = s;
+    }
     cfg.validate()?;
     Ok(cfg)
 }

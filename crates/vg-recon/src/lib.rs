@@ -9,7 +9,8 @@
 //! 2. **filtered**, after peak clipping (Eq. 1–2, [`vg_filter::clip::peak_clip`]);
 //! 3. **optimized**, after the sliding-window CMA-ES offsets (Eq. 3,
 //!    [`vg_cmaes::trajectory::optimize`]);
-//! 4. **final**, bound to the joint limits of Table 1.
+//! 4. **final**, bound to the joint limits of Table 1, and smoothed within them when
+//!    `[final] smooth` is above 0 ([`FinalConfig`]).
 //!
 //! Every stage comes back with its figures ([`StageReport`]: jitter, largest step, Eq. 3's E1
 //! and E2 as [`vg_cmaes::trajectory::energy`] computes them, limit violations, time) and the
@@ -96,6 +97,30 @@ pub struct ReconstructConfig {
     pub clip: ClipConfig,
     /// Sliding-window CMA-ES (Eq. 3).
     pub cmaes: vg_cmaes::trajectory::TrajectoryConfig,
+    /// The final stage.
+    #[serde(rename = "final")]
+    pub final_stage: FinalConfig,
+}
+
+/// The final stage's settings (`[final]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct FinalConfig {
+    /// Weight of the second differences when the optimized motion is bound to Table 1's
+    /// limits ([`JointLimits::smooth_within`]; not the paper's, whose final stage only binds):
+    /// the final angles are the nearest to the optimized ones, within the limits, with
+    /// `smooth · Σ (z_{t+1} - 2 z_t + z_{t-1})²` added to the squared distance. Dimensionless
+    /// (frames at the control rate); 0 only binds (the paper's). Default 3 (not the paper's),
+    /// which halves a sinusoid of period about 8 frames (0.28 s at 30 Hz) and takes the jitter
+    /// of the shared video's keypoints and of the ManipNet grasps down by more than half from
+    /// the raw angles, where binding alone took it down by 13-44% (docs/reconstruction.md).
+    pub smooth: f64,
+}
+
+impl Default for FinalConfig {
+    fn default() -> Self {
+        FinalConfig { smooth: 3.0 }
+    }
 }
 
 impl ReconstructConfig {
@@ -136,12 +161,17 @@ impl ReconstructConfig {
         self
     }
 
-    /// Checks both sections.
+    /// Checks every section.
     pub fn validate(&self) -> Result<()> {
         self.clip.validate().context("clip")?;
         self.cmaes
             .validate()
             .map_err(|e| anyhow::anyhow!("cmaes: {e}"))?;
+        let smooth = self.final_stage.smooth;
+        anyhow::ensure!(
+            smooth.is_finite() && smooth >= 0.0,
+            "final.smooth: must be a finite number >= 0, got {smooth}"
+        );
         Ok(())
     }
 }
@@ -155,6 +185,10 @@ pub struct StageReport {
     pub jitter_deg: f64,
     /// Largest per-frame change, degrees.
     pub max_step_deg: f64,
+    /// Share of the frame-to-frame changes, of joints not resting at a Table-1 limit, below
+    /// 0.001°: the flat runs of a staircase (a motion of flat runs joined by steps) or of a
+    /// joint held still.
+    pub still_share: f64,
     /// Eq. 3's E1 of the stage's motion: sum over frames of the L2 norm of the frame-to-frame
     /// change, degrees.
     pub e1: f64,
@@ -243,6 +277,24 @@ fn flat(m: &Motion) -> Vec<f64> {
     m.frames.iter().flatten().copied().collect()
 }
 
+/// [`StageReport::still_share`] of `m`.
+pub fn still_share(m: &Motion) -> f64 {
+    const STILL_DEG: f64 = 1e-3;
+    let l = JointLimits::table1();
+    let at_limit = |j: usize, v: f64| v <= l.min[j] + STILL_DEG || v >= l.max[j] - STILL_DEG;
+    let (mut still, mut n) = (0usize, 0usize);
+    for w in m.frames.windows(2) {
+        for j in 0..NUM_JOINTS {
+            if at_limit(j, w[0][j]) && at_limit(j, w[1][j]) {
+                continue;
+            }
+            n += 1;
+            still += usize::from((w[1][j] - w[0][j]).abs() < STILL_DEG);
+        }
+    }
+    if n == 0 { 0.0 } else { still as f64 / n as f64 }
+}
+
 /// The figures of `m`, with E2 against `filtered` (the motion the offsets are added to).
 pub fn stage_report(
     stage: Stage,
@@ -266,6 +318,7 @@ pub fn stage_report(
         stage: stage.name(),
         jitter_deg: m.jitter(),
         max_step_deg: m.max_step(),
+        still_share: still_share(m),
         e1: e.e1,
         e2: e.e2,
         limit_violations: JointLimits::table1().violations(m),
@@ -316,7 +369,7 @@ pub fn reconstruct(
     }
     if until >= Stage::Final {
         let t = Instant::now();
-        let bound = JointLimits::table1().clamp(&rec.stages[2].1);
+        let bound = JointLimits::table1().smooth_within(&rec.stages[2].1, cfg.final_stage.smooth);
         let secs = t.elapsed().as_secs_f64();
         rec.reports.push(stage_report(
             Stage::Final,

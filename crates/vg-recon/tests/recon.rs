@@ -153,6 +153,43 @@ fn bad_inputs_are_named() {
     cfg.cmaes.max_evals_per_problem = 0;
     let raw = Motion::new(30.0, vec![[0.0; NUM_JOINTS]; 10]).unwrap();
     assert!(reconstruct(raw, &cfg, Stage::Final, |_, _| {}).is_err());
+
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[final]\nsmooth = -1\n").unwrap();
+    let e = format!("{:#}", ReconstructConfig::read(&bad).unwrap_err());
+    assert!(e.contains("bad.toml") && e.contains("final.smooth"), "{e}");
+}
+
+/// The final stage binds the optimized angles to Table 1's limits, smoothing them within the
+/// limits by `[final] smooth` (0: binding alone).
+#[test]
+fn the_final_stage_smooths_within_the_limits() {
+    use vg_filter::limits::JointLimits;
+    let frames = (0..60)
+        .map(|t| {
+            let mut f = [0.0; NUM_JOINTS];
+            // an index knuckle closing past its 90° limit, with a 2-frame wobble
+            f[4] = 3.0 * t as f64 + if t % 2 == 0 { 4.0 } else { -4.0 };
+            f
+        })
+        .collect();
+    let raw = Motion::new(30.0, frames).unwrap();
+    let mut cfg = quick();
+    cfg.final_stage.smooth = 0.0;
+    let bound = reconstruct(raw.clone(), &cfg, Stage::Final, |_, _| {}).unwrap();
+    let optimized = bound.stage(Stage::Optimized).unwrap();
+    assert_eq!(bound.result().1, &JointLimits::table1().clamp(optimized));
+    cfg.final_stage.smooth = 3.0;
+    let smooth = reconstruct(raw, &cfg, Stage::Final, |_, _| {}).unwrap();
+    let last = smooth.reports.last().unwrap();
+    assert_eq!(last.limit_violations.count, 0);
+    assert!(
+        last.jitter_deg < 0.5 * bound.reports[3].jitter_deg,
+        "{} against {}",
+        last.jitter_deg,
+        bound.reports[3].jitter_deg
+    );
+    assert!(last.still_share < 0.05, "{}", last.still_share);
 }
 
 /// A recording with mis-detections an estimator makes: an impossible angle, a one-frame jump, a
