@@ -720,9 +720,10 @@ fn time_arg(what: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>
 /// float64, up to `until`), `fps`, `joint_names`, `report` (each stage's jitter, largest step,
 /// E1, E2, limit violations and time, and the CMA-ES windows), `format`, `notes`, `details` and
 /// `reference_json` (the reference file's text, which `GraspEnv(reference=...)` reads once
-/// written to a file).
+/// written to a file). `smooth` overrides `[final] smooth`, the weight of the second
+/// differences in the final stage (0: bound to Table 1 alone, the paper's).
 #[pyfunction]
-#[pyo3(signature = (path, *, format=None, hand="right", fps=30.0, fps_out=30.0, start=None, end=None, keypoint_units=None, bvh_map=None, object_track=None, grasp=None, until="final", config=None, windows=None, window_frames=None, budget=None, seed=None))]
+#[pyo3(signature = (path, *, format=None, hand="right", fps=30.0, fps_out=30.0, start=None, end=None, keypoint_units=None, bvh_map=None, object_track=None, grasp=None, until="final", config=None, windows=None, window_frames=None, budget=None, seed=None, smooth=None))]
 #[allow(clippy::too_many_arguments)]
 fn reconstruct<'py>(
     py: Python<'py>,
@@ -743,6 +744,7 @@ fn reconstruct<'py>(
     window_frames: Option<usize>,
     budget: Option<u64>,
     seed: Option<u64>,
+    smooth: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     use vg_recon::{InputFormat, InputOptions, ReconstructConfig, Stage};
     let format = format
@@ -813,6 +815,15 @@ fn reconstruct<'py>(
         None => ReconstructConfig::default(),
     }
     .with_cmaes_overrides(windows, window_frames, budget, seed);
+    let mut cfg = cfg;
+    if let Some(w) = smooth {
+        if !(w.is_finite() && w >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "smooth: {w}; expected a finite number >= 0 (0 binds to Table 1 alone)"
+            )));
+        }
+        cfg.final_stage.smooth = w;
+    }
     let input =
         vg_recon::read_input(&path, &opts).map_err(|e| value_error("path", format!("{e:#}")))?;
     let raw = input

@@ -56,6 +56,18 @@ def test_until_stops_early_and_the_same_seed_repeats():
     np.testing.assert_array_equal(a["stages"]["filtered"], b["stages"]["filtered"])
 
 
+def test_smooth_zero_binds_the_optimized_angles_to_table_1():
+    path = ROOT / "assets" / "motions" / "pinch.keypoints.json"
+    bound = vgrasp.reconstruct(path, budget=200, seed=5, smooth=0.0)
+    lo = np.array([-30, -50, 0, 0] + [-5, -20, 0, 0] * 4, dtype=float)
+    hi = np.array([60, 50, 90, 90] + [90, 20, 90, 45] * 4, dtype=float)
+    np.testing.assert_array_equal(bound["stages"]["final"], np.clip(bound["stages"]["optimized"], lo, hi))
+    smooth = vgrasp.reconstruct(path, budget=200, seed=5)
+    np.testing.assert_array_equal(smooth["stages"]["optimized"], bound["stages"]["optimized"])
+    jitter = {k: v["report"]["stages"][3]["jitter_deg"] for k, v in (("bound", bound), ("smooth", smooth))}
+    assert jitter["smooth"] < jitter["bound"], jitter
+
+
 def test_the_shared_video_keypoints_and_a_window():
     kp = shared("hand-video/human_joint_right.json")
     full = vgrasp.reconstruct(kp, until="raw")
@@ -80,6 +92,7 @@ def test_the_shared_bvh():
         ({"windows": 3, "window_frames": 20}, ValueError, "windows"),
         ({"fps": -1.0, "format": "csv"}, ValueError, "--fps"),
         ({"start": "2000"}, ValueError, "holds no frame"),
+        ({"smooth": -1.0}, ValueError, "smooth"),
     ],
 )
 def test_bad_arguments_raise_naming_them(kwargs, error, message):
