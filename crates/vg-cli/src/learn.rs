@@ -728,7 +728,7 @@ pub fn object_kind(arg: &str, mesh: &MeshArgs, env: &mut vg_env::EnvConfig) -> R
 /// One line of an evaluation's means.
 fn summary_line(s: &EvalSummary) -> String {
     format!(
-        "Sim {:.2} ± {:.2} %, eta {}, grasp rate {:.0} %, hold {:.0} %{}, displacement {:.1} mm, penetration {:.2} mm",
+        "Sim {:.2} ± {:.2} %, eta {}, grasp rate {:.0} %, hold {:.0} %{}, displacement {:.1} mm, penetration {:.2} mm{}",
         100.0 * s.sim,
         100.0 * s.sim_std,
         s.eta_pm("%", "– (no episode grasped)"),
@@ -736,7 +736,11 @@ fn summary_line(s: &EvalSummary) -> String {
         100.0 * s.hold_success,
         hold_note(s),
         1000.0 * s.hold_displacement_m,
-        s.max_penetration_mm
+        s.max_penetration_mm,
+        s.tip_arrival_spread_steps
+            .map_or(String::new(), |d| format!(
+                ", tips arrive over {d:.1} steps"
+            ))
     )
 }
 
@@ -771,15 +775,21 @@ pub fn print_summary(s: &EvalSummary) {
         );
     }
     println!(
-        "{:>3} {:>7} {:>7} {:>9} {:>6} {:>10} {:>8}",
-        "ep", "Sim %", "eta %", "all-tips", "hold", "disp mm", "pen mm"
+        "{:>3} {:>7} {:>7} {:>10} {:>9} {:>6} {:>10} {:>8}",
+        "ep", "Sim %", "eta %", "first-tip", "all-tips", "hold", "disp mm", "pen mm"
     );
     for (i, e) in s.per_episode.iter().enumerate() {
         let tips = e
             .all_tips_step
             .map_or("never".to_string(), |s| s.to_string());
+        let first = e
+            .tip_first_contact_step
+            .iter()
+            .flatten()
+            .min()
+            .map_or("never".to_string(), |s| s.to_string());
         println!(
-            "{i:>3} {:>7.2} {:>7} {tips:>9} {:>6} {:>10.1} {:>8.2}",
+            "{i:>3} {:>7.2} {:>7} {first:>10} {tips:>9} {:>6} {:>10.1} {:>8.2}",
             100.0 * e.sim,
             eta_cell(e.eta),
             if e.hold_success { "yes" } else { "no" },
@@ -789,7 +799,7 @@ pub fn print_summary(s: &EvalSummary) {
     }
     println!("mean {}", summary_line(s));
     println!(
-        "(η only where all five tips were in contact at once; hold: within {} mm of the palm and under {} cm/s after {} s)",
+        "(η only where all five tips were in contact at once, read at all-tips; first-tip: the first step any tip touched; hold: within {} mm of the palm and under {} cm/s after {} s)",
         1000.0 * vg_env::HOLD_MAX_DISPLACEMENT,
         100.0 * vg_env::HOLD_MAX_SPEED,
         s.hold_seconds

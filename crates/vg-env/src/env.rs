@@ -506,6 +506,11 @@ pub struct EpisodeInfo {
     pub eta: Option<Eta>,
     /// Steps each fingertip spent in physical contact with the object.
     pub tip_contact_steps: [usize; 5],
+    /// First step each fingertip was in physical contact with the object (thumb first, numbered
+    /// as [`EpisodeInfo::all_tips_step`]); `None` for a tip that never was. η is read when the
+    /// last of them has arrived, so their spread is how long the first have been pressing,
+    /// or sliding, by then.
+    pub tip_first_contact_step: [Option<usize>; 5],
     /// First step with all five tips in contact.
     pub all_tips_step: Option<usize>,
     /// Deepest penetration over the episode, mm.
@@ -884,6 +889,8 @@ pub struct GraspEnv {
     sim_angles: Vec<[f64; NUM_JOINTS]>,
     eta: EtaTracker,
     tip_steps: [usize; 5],
+    /// [`EpisodeInfo::tip_first_contact_step`] so far.
+    tip_first: [Option<usize>; 5],
     max_pen: f64,
     max_limit: f64,
     done: bool,
@@ -952,6 +959,7 @@ impl GraspEnv {
             sim_angles: Vec::with_capacity(n),
             eta: EtaTracker::default(),
             tip_steps: [0; 5],
+            tip_first: [None; 5],
             max_pen: 0.0,
             max_limit: 0.0,
             done: true,
@@ -1018,6 +1026,7 @@ impl GraspEnv {
         self.sim_angles.clear();
         self.eta = EtaTracker::default();
         self.tip_steps = [0; 5];
+        self.tip_first = [None; 5];
         self.max_pen = 0.0;
         self.max_limit = 0.0;
         self.done = false;
@@ -1279,6 +1288,11 @@ impl GraspEnv {
             self.sim_angles.push(m.angles);
             let all = contact.iter().all(|&c| c);
             self.eta.record(self.t - 1, m.centroid_dist(), all);
+            for (first, &c) in self.tip_first.iter_mut().zip(&contact) {
+                if c && first.is_none() {
+                    *first = Some(self.t - 1);
+                }
+            }
         }
         for i in 0..5 {
             self.tip_steps[i] += usize::from(contact[i]);
@@ -1334,6 +1348,7 @@ impl GraspEnv {
             sim,
             eta,
             tip_contact_steps: self.tip_steps,
+            tip_first_contact_step: self.tip_first,
             all_tips_step: self.eta.all_tips_step(),
             max_penetration_mm: 1000.0 * self.max_pen,
             max_limit_violation_deg: self.max_limit.to_degrees(),

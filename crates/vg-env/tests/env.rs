@@ -51,6 +51,17 @@ fn an_episode_has_the_documented_shape() {
         info.eta
             .is_none_or(|e| e.value.is_finite() && e.value >= 0.0)
     );
+    // a tip has a first contact when it touched at all, and by the grasp every tip had one
+    for (first, steps) in info
+        .tip_first_contact_step
+        .iter()
+        .zip(info.tip_contact_steps)
+    {
+        assert_eq!(first.is_some(), steps > 0, "{info:?}");
+        if let Some(g) = info.all_tips_step {
+            assert!(first.is_some_and(|f| f <= g), "{info:?}");
+        }
+    }
     assert!(
         env.step(&[0.0; ACT_DIM]).is_err(),
         "stepping a finished episode is an error"
@@ -507,6 +518,12 @@ fn the_sphere_grasp_closes_on_the_default_cylinder() {
     // the thumb and three fingers press on it; the little finger only comes near (within
     // contact-tolerance), so by physical contact the feedforward alone never grasps it
     let pressing = e.tip_contact_steps.iter().filter(|&&n| n > 0).count();
+    assert_eq!(
+        e.tip_first_contact_step.iter().flatten().count(),
+        pressing,
+        "{:?}",
+        e.tip_first_contact_step
+    );
     assert!(
         e.sim > 0.95 && pressing == 4 && e.eta.is_none(),
         "default cylinder: Sim {:.1}%, tips in contact for {:?} steps, η {:?}",

@@ -128,6 +128,9 @@ pub struct EvalEpisode {
     pub episode_return: f64,
     /// Steps each fingertip (thumb first) spent in physical contact with the object.
     pub tip_contact_steps: [usize; 5],
+    /// First step each fingertip (thumb first) touched the object; `null` for one that never
+    /// did ([`vg_env::EpisodeInfo::tip_first_contact_step`]).
+    pub tip_first_contact_step: [Option<usize>; 5],
     /// Where the palm ended relative to its start (start palm frame, mm): zero with a fixed
     /// wrist.
     pub wrist_offset_mm: [f64; 3],
@@ -169,6 +172,11 @@ pub struct EvalSummary {
     pub hold_at_training_solver: bool,
     /// Mean of the episodes' deepest penetration, mm.
     pub max_penetration_mm: f64,
+    /// Mean, over the episodes that grasped, of the steps between the first fingertip's first
+    /// contact and the last fingertip's first contact (η is read then or later, once all five
+    /// touch at once); `None` when none grasped. A wide spread reads η while the early tips
+    /// press or slide.
+    pub tip_arrival_spread_steps: Option<f64>,
     /// What drove the hand.
     pub policy: String,
     /// The episodes.
@@ -307,6 +315,7 @@ pub fn evaluate(
             max_limit_violation_deg: ep.max_limit_violation_deg,
             episode_return: ep.episode_return,
             tip_contact_steps: ep.tip_contact_steps,
+            tip_first_contact_step: ep.tip_first_contact_step,
             wrist_offset_mm: ep.wrist_offset_mm,
         });
         if record {
@@ -324,6 +333,16 @@ pub fn evaluate(
     };
     let n = out.len() as f64;
     let hold = hold_info.expect("at least one episode");
+    let spreads: Vec<f64> = out
+        .iter()
+        .filter(|e| e.grasped)
+        .filter_map(|e| {
+            let first: Option<Vec<usize>> = e.tip_first_contact_step.iter().copied().collect();
+            let first = first?;
+            let (lo, hi) = (first.iter().min()?, first.iter().max()?);
+            Some((hi - lo) as f64)
+        })
+        .collect();
     let summary = EvalSummary {
         object: case.env.object.label(case.kind),
         lambda: case.lambda,
@@ -340,6 +359,7 @@ pub fn evaluate(
         hold_solver: hold.solver,
         hold_at_training_solver: hold.at_training_solver,
         max_penetration_mm: mean_std(&col(&|e| e.max_penetration_mm)).0,
+        tip_arrival_spread_steps: (!spreads.is_empty()).then(|| mean_std(&spreads).0),
         policy: label.to_string(),
         per_episode: out,
         reference: None,
@@ -349,4 +369,43 @@ pub fn evaluate(
         vs_baseline: None,
     };
     Ok((summary, recorded))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The arrival spread is the mean, over the grasped episodes, of the steps between the
+    /// first and the last fingertip's first contact, every tip having touched by the grasp.
+    #[test]
+    fn the_tips_arrival_spread_is_that_of_the_episodes() {
+        let cfg = crate::bundled::config().unwrap();
+        let reference = crate::bundled::reference().unwrap();
+        let case = EvalCase {
+            env: &cfg.env,
+            hand: &cfg.hand,
+            reference: &reference.motion,
+            sizes: &reference.sizes,
+            kind: ObjectKind::Sphere,
+            lambda: 0.75,
+            jitter: 0.005,
+            episodes: 4,
+            seed: 7,
+        };
+        let (s, _) = evaluate(&case, &Driver::Zero, "baseline", false).unwrap();
+        assert!(s.grasp_rate > 0.0, "the baseline grasps the 6 cm sphere");
+        let mut spreads = Vec::new();
+        for e in s.per_episode.iter().filter(|e| e.grasped) {
+            let first: Vec<usize> = e
+                .tip_first_contact_step
+                .iter()
+                .map(|f| f.unwrap())
+                .collect();
+            let g = e.all_tips_step.unwrap();
+            assert!(first.iter().all(|&f| f <= g), "{first:?} after {g}");
+            spreads.push((first.iter().max().unwrap() - first.iter().min().unwrap()) as f64);
+        }
+        let want = spreads.iter().sum::<f64>() / spreads.len() as f64;
+        assert_eq!(s.tip_arrival_spread_steps, Some(want));
+    }
 }
