@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use vg_env::ObjectKind;
 use vg_filter::reference::ReferenceFile;
-use vg_train::adapt::{AdaptConfig, AdaptReport, CageObject, CageWeights, adapt_to_sphere};
+use vg_train::adapt::{AdaptConfig, AdaptReport, CageObject, CageWeights, adapt_motion};
 use vg_train::{Reference, RunConfig};
 
 use crate::fsutil::write_atomic;
@@ -147,10 +147,10 @@ pub fn adapt_file(
             input.display()
         );
     }
-    let (motion, report) = adapt_to_sphere(&reference.motion, &spec, cfg)?;
+    let (motion, report) = adapt_motion(&reference.motion, &spec, cfg)?;
     let mut made = Vec::new();
     for (l, v) in variants {
-        let (m, r) = adapt_to_sphere(&reference.motion, &spec, v)?;
+        let (m, r) = adapt_motion(&reference.motion, &spec, v)?;
         let miss_mm = r
             .after
             .tip_gaps_mm

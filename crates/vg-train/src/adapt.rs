@@ -7,7 +7,7 @@
 //! fingertips' centroid of the reference's most flexed frame), the five tips then seldom meet a
 //! training sphere at all, and without a first all-tips contact there is no η to learn from
 //! (docs/results-real.md measured a 0% grasp rate in every row on the raw ManipNet mug
-//! reference). [`adapt_to_sphere`] does this:
+//! reference). [`adapt_motion`] does this:
 //!
 //! 1. The **grasp frame** is the environment's: the most flexed frame
 //!    ([`vg_env::env::grasp_frame`]).
@@ -51,7 +51,7 @@
 //! ```no_run,standalone_crate
 //! use vg_filter::{Motion, NUM_JOINTS};
 //! use vg_hand::HandSpec;
-//! use vg_train::adapt::{AdaptConfig, adapt_to_sphere};
+//! use vg_train::adapt::{AdaptConfig, adapt_motion};
 //!
 //! // a hand closing to a flat fist-like pose that cages nothing
 //! let closed = [30.0, 0.0, 0.0, 0.0, 10.0, 0.0, 85.0, 10.0, 10.0, 0.0, 85.0, 10.0,
@@ -61,7 +61,7 @@
 //!     .collect();
 //! let motion = Motion::new(30.0, frames)?;
 //! let cfg = AdaptConfig { radius: 0.03, max_evals: 20_000, ..AdaptConfig::default() };
-//! let (adapted, report) = adapt_to_sphere(&motion, &HandSpec::default(), &cfg)?;
+//! let (adapted, report) = adapt_motion(&motion, &HandSpec::default(), &cfg)?;
 //! assert_eq!(adapted.frames[0], motion.frames[0]); // the start is the recording's
 //! let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
 //! assert!(worst(&report.after.tip_gaps_mm) < worst(&report.before.tip_gaps_mm));
@@ -348,7 +348,7 @@ pub fn cage_sphere(
 }
 
 /// [`cage_sphere`] for any primitive `shape` ([`AdaptConfig::object`] picks it for
-/// [`adapt_to_sphere`]).
+/// [`adapt_motion`]).
 fn cage(
     spec: &HandSpec,
     anchor_deg: &[f64; NUM_JOINTS],
@@ -413,7 +413,7 @@ fn cage(
     })
 }
 
-/// How [`adapt_to_sphere`] adapts.
+/// How [`adapt_motion`] adapts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AdaptConfig {
     /// The sphere's radius, m (the training distribution's middle: the bundled λ ∈ [0.5, 1] of
@@ -453,7 +453,7 @@ impl Default for AdaptConfig {
     }
 }
 
-/// What [`adapt_to_sphere`] did.
+/// What [`adapt_motion`] did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AdaptReport {
     /// The settings.
@@ -569,7 +569,7 @@ fn clear_approach(
 
 /// `motion` bound to `spec`'s hand so that its closure cages a sphere of `cfg.radius`, or the
 /// cube or cylinder `cfg.object` names (the module docs give the procedure).
-pub fn adapt_to_sphere(
+pub fn adapt_motion(
     motion: &Motion,
     spec: &HandSpec,
     cfg: &AdaptConfig,
@@ -663,14 +663,14 @@ mod tests {
             max_evals: 40_000,
             ..AdaptConfig::default()
         };
-        let (plain, r) = adapt_to_sphere(&motion, &spec, &base).unwrap();
+        let (plain, r) = adapt_motion(&motion, &spec, &base).unwrap();
         let g = r.grasp_frame[1];
         let clear = AdaptConfig {
             clear_radius: Some(0.04),
             arrival_frames: 6,
             ..base
         };
-        let (cleared, r2) = adapt_to_sphere(&motion, &spec, &clear).unwrap();
+        let (cleared, r2) = adapt_motion(&motion, &spec, &clear).unwrap();
         assert_eq!(r2.grasp_frame[1], g);
         assert_eq!(cleared.frames[0], plain.frames[0]);
         assert_eq!(cleared.frames[g], plain.frames[g]);
@@ -710,7 +710,7 @@ mod tests {
             max_evals: 40_000,
             ..AdaptConfig::default()
         };
-        let (adapted, r) = adapt_to_sphere(&motion, &spec, &cfg).unwrap();
+        let (adapted, r) = adapt_motion(&motion, &spec, &cfg).unwrap();
         let worst = |g: &[f64; 5]| g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         assert!(worst(&r.before.tip_gaps_mm) > 5.0, "{:?}", r.before);
         assert!(
@@ -798,7 +798,7 @@ mod tests {
             max_evals: 60_000,
             ..AdaptConfig::default()
         };
-        let (_, r) = adapt_to_sphere(&motion, &spec, &cfg).unwrap();
+        let (_, r) = adapt_motion(&motion, &spec, &cfg).unwrap();
         assert!(r.before.deepest_link_mm > 5.0, "{:?}", r.before);
         assert!(
             r.after.tip_gaps_mm.iter().all(|g| (-4.0..=0.5).contains(g)),
@@ -813,9 +813,7 @@ mod tests {
             },
             ..cfg
         };
-        let e = adapt_to_sphere(&motion, &spec, &mesh)
-            .unwrap_err()
-            .to_string();
+        let e = adapt_motion(&motion, &spec, &mesh).unwrap_err().to_string();
         assert!(e.contains("mesh"), "{e}");
     }
 
@@ -829,12 +827,12 @@ mod tests {
             max_evals: 2_000,
             ..AdaptConfig::default()
         };
-        let (plain, r) = adapt_to_sphere(&motion, &spec, &base).unwrap();
+        let (plain, r) = adapt_motion(&motion, &spec, &base).unwrap();
         let held = AdaptConfig {
             hold_seconds: 0.5,
             ..base
         };
-        let (longer, rh) = adapt_to_sphere(&motion, &spec, &held).unwrap();
+        let (longer, rh) = adapt_motion(&motion, &spec, &held).unwrap();
         assert_eq!(longer.frames.len(), plain.frames.len() + 15);
         assert_eq!(longer.frames[..plain.frames.len()], plain.frames[..]);
         let last = plain.frames.last().unwrap();
@@ -853,9 +851,7 @@ mod tests {
             hold_seconds: -1.0,
             ..base
         };
-        let e = adapt_to_sphere(&motion, &spec, &bad)
-            .unwrap_err()
-            .to_string();
+        let e = adapt_motion(&motion, &spec, &bad).unwrap_err().to_string();
         assert!(e.contains("hold"), "{e}");
     }
 }
