@@ -1271,6 +1271,11 @@ impl GraspEnv {
             .map(|i| (m.angvel[i] - r.angvel[k][i]).norm())
             .sum();
         let tip_error_sum: f64 = (0..5).map(|i| (m.tips[i] - r.tips[k][i]).norm()).sum();
+        // the step η is read at: the first of the reference phase with all five tips touching
+        let first_grasp = !blew_up
+            && self.release.is_none()
+            && self.eta.all_tips_step().is_none()
+            && contact.iter().all(|&c| c);
         let terms = self.cfg.reward.reward(&RewardInputs {
             phase,
             rot_error_sum,
@@ -1280,6 +1285,7 @@ impl GraspEnv {
             tip_contact: m.tip_near,
             centroid_dist: m.centroid_dist(),
             hold_displacement: self.release.map(|start| (m.com.coords - start).norm()),
+            first_grasp_centroid: first_grasp.then(|| m.centroid_dist()),
         });
         let reward = if blew_up { 0.0 } else { terms.total };
         self.ret += reward;

@@ -30,6 +30,10 @@
 //!   displacement relative to the palm since its support was removed: a grip that keeps the
 //!   object where it was earns up to `w^h` a step, one that lets it slide earns less, and one that
 //!   drops it ends the episode (the object is lost) and earns nothing more.
+//! * **Not the paper's: the grasp reward.** With `w-grasp` above 0 (default 0, off), the step at
+//!   which the five tips are first all in physical contact (where η is read) also earns
+//!   `w^g r^g`, `r^g = exp(-|c - o| / d^g)`, once an episode: the centroid term `r^c` weighs
+//!   every step alike, this one the grasp η measures.
 
 use serde::{Deserialize, Serialize};
 
@@ -106,6 +110,12 @@ pub struct RewardConfig {
     /// displacement relative to the palm since the support was removed. Default 0.005 (the
     /// hold test's threshold).
     pub hold_scale: f64,
+    /// `w^g`, weight of the grasp reward `r^g`, earned once an episode at the first step all
+    /// five tips are in physical contact (not the paper's). Default 0 (off).
+    pub w_grasp: f64,
+    /// `d^g`, the grasp reward's length scale, metres: `r^g = exp(-|c - o| / d^g)` at that step.
+    /// Default 0.002 (η 3.3% of the λ 0.75 sphere).
+    pub grasp_scale: f64,
 }
 
 impl Default for RewardConfig {
@@ -127,6 +137,8 @@ impl Default for RewardConfig {
             centroid_max: 0.1,
             w_hold: 1.0,
             hold_scale: 0.005,
+            w_grasp: 0.0,
+            grasp_scale: 0.002,
         }
     }
 }
@@ -153,6 +165,9 @@ pub struct RewardInputs {
     /// In the hold phase: the object's displacement relative to the palm since its support was
     /// removed, metres. `None` outside it (no hold reward).
     pub hold_displacement: Option<f64>,
+    /// At the first step with all five tips in physical contact (where η is read): `|c - o|`
+    /// then, metres. `None` at every other step (no grasp reward).
+    pub first_grasp_centroid: Option<f64>,
 }
 
 /// Every term of one step's reward; unscaled terms and the weighted total.
@@ -172,6 +187,8 @@ pub struct RewardTerms {
     pub centroid: f64,
     /// `r^h`, in (0, 1] during the hold phase, 0 outside it.
     pub hold: f64,
+    /// `r^g`, in (0, 1] at the first step with all five tips in contact, 0 at every other.
+    pub grasp: f64,
     /// `R^I`.
     pub imitation: f64,
     /// `R^G`.
@@ -185,7 +202,7 @@ pub struct RewardTerms {
 }
 
 /// Names of the terms, in the order of [`RewardTerms::values`] (for `reward/<term>` logs).
-pub const REWARD_TERM_NAMES: [&str; 9] = [
+pub const REWARD_TERM_NAMES: [&str; 10] = [
     "rot",
     "vel",
     "end",
@@ -195,11 +212,12 @@ pub const REWARD_TERM_NAMES: [&str; 9] = [
     "imitation",
     "adaptive",
     "hold",
+    "grasp",
 ];
 
 impl RewardTerms {
     /// The terms in [`REWARD_TERM_NAMES`] order.
-    pub fn values(&self) -> [f64; 9] {
+    pub fn values(&self) -> [f64; 10] {
         [
             self.rot,
             self.vel,
@@ -210,6 +228,7 @@ impl RewardTerms {
             self.imitation,
             self.adaptive,
             self.hold,
+            self.grasp,
         ]
     }
 }
@@ -228,6 +247,7 @@ impl RewardConfig {
             ("k-vel", self.k_vel),
             ("k-end", self.k_end),
             ("w-hold", self.w_hold),
+            ("w-grasp", self.w_grasp),
         ];
         for (name, v) in fields {
             if !(v.is_finite() && v >= 0.0) {
@@ -250,6 +270,7 @@ impl RewardConfig {
             ("dist-max", self.dist_max),
             ("centroid-max", self.centroid_max),
             ("hold-scale", self.hold_scale),
+            ("grasp-scale", self.grasp_scale),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EnvError::Config(format!(
@@ -293,6 +314,9 @@ impl RewardConfig {
         let hold = x
             .hold_displacement
             .map_or(0.0, |d| (-d.max(0.0) / self.hold_scale).exp());
+        let grasp = x
+            .first_grasp_centroid
+            .map_or(0.0, |d| (-d.max(0.0) / self.grasp_scale).exp());
         RewardTerms {
             rot,
             vel,
@@ -301,11 +325,12 @@ impl RewardConfig {
             contact,
             centroid,
             hold,
+            grasp,
             imitation,
             adaptive,
             w_imitation: wi,
             w_adaptive: wg,
-            total: wi * imitation + wg * adaptive + self.w_hold * hold,
+            total: wi * imitation + wg * adaptive + self.w_hold * hold + self.w_grasp * grasp,
         }
     }
 }
@@ -324,6 +349,7 @@ mod tests {
             tip_contact: [true; 5],
             centroid_dist: 0.0,
             hold_displacement: None,
+            first_grasp_centroid: None,
         }
     }
 
@@ -382,6 +408,7 @@ mod tests {
             tip_contact: [false; 5],
             centroid_dist: 2.0,
             hold_displacement: None,
+            first_grasp_centroid: None,
         };
         let r = RewardConfig::default().reward(&x);
         for v in [r.rot, r.vel, r.end] {
@@ -398,6 +425,20 @@ mod tests {
             (held.total - r.total - held.hold).abs() < 1e-12,
             "w-hold = 1 adds r^h"
         );
+        // the grasp reward: off by default, once at the first all-tips step when weighted
+        let at_grasp = RewardInputs {
+            first_grasp_centroid: Some(0.002),
+            ..x
+        };
+        let off = RewardConfig::default().reward(&at_grasp);
+        assert!((off.grasp - (-1.0f64).exp()).abs() < 1e-12);
+        assert_eq!(off.total, r.total, "w-grasp = 0 adds nothing");
+        let on = RewardConfig {
+            w_grasp: 2.0,
+            ..Default::default()
+        };
+        assert!((on.reward(&at_grasp).total - r.total - 2.0 * off.grasp).abs() < 1e-12);
+        assert_eq!(on.reward(&x).grasp, 0.0);
         let bad = RewardConfig {
             phi_trans: 0.0,
             ..Default::default()

@@ -1060,3 +1060,45 @@ fn size_variants_are_blended_for_each_episodes_object() {
     .to_string();
     assert!(e.contains("same cube size"), "{e}");
 }
+
+/// `[env.reward] w-grasp`: the grasp reward is earned once, at the step η is read (the first
+/// with all five tips in physical contact), and is `exp(-|c - o| / d^g)` of that step; an
+/// episode that never grasps earns none.
+#[test]
+fn the_grasp_reward_comes_once_at_the_eta_step() {
+    let mut grasped = 0;
+    for lambda in [0.5, 0.6, 0.7, 0.8, 0.9, 1.0] {
+        let mut cfg = EnvConfig {
+            action_mode: ActionMode::Residual,
+            ..EnvConfig::default()
+        };
+        cfg.reward.w_grasp = 1.0;
+        let mut env = sphere_env(cfg, lambda);
+        let (mut earned, mut step) = (Vec::new(), 0);
+        let info = loop {
+            let a = tracking_action(&env);
+            let s = env.step(&a).unwrap();
+            if s.info.reward.grasp > 0.0 {
+                earned.push((step, s.info.reward.grasp));
+            }
+            step += 1;
+            if let Some(e) = s.info.episode {
+                break e;
+            }
+        };
+        let Some(eta) = info.eta else {
+            assert!(earned.is_empty(), "λ {lambda}: no grasp, {earned:?}");
+            continue;
+        };
+        grasped += 1;
+        assert_eq!(earned.len(), 1, "λ {lambda}: {earned:?}");
+        assert_eq!(earned[0].0, eta.step);
+        let centroid = eta.value * lambda * env.config().object.base_size;
+        let want = (-centroid / env.config().reward.grasp_scale).exp();
+        assert!(
+            (earned[0].1 - want).abs() < 1e-9,
+            "{earned:?} against {want}"
+        );
+    }
+    assert!(grasped > 0, "no size grasped");
+}

@@ -477,7 +477,7 @@ impl VectorEnv {
     /// while the pool steps. Returns `(obs, rewards, terminated, truncated, final_obs, infos)`;
     /// an environment whose episode ended has been reset in the same step, its row of
     /// `final_obs` holding the last observation of the old episode. `infos` holds per-env
-    /// arrays: `reward_terms` (`num_envs × 9`, [`vg_env::reward::REWARD_TERM_NAMES`] order),
+    /// arrays: `reward_terms` (`num_envs × 10`, [`vg_env::reward::REWARD_TERM_NAMES`] order),
     /// `tip_contact` and `tip_near` (`num_envs × 5`), `penetration`, and `episodes`, a list of
     /// `(env, summary)` for the episodes that ended.
     #[allow(clippy::type_complexity)]

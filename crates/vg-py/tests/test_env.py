@@ -125,7 +125,7 @@ def test_the_vector_env_autoresets_in_the_same_step():
     steps = GraspEnv().episode_steps
     for t in range(1, steps + 1):
         obs, rewards, terminated, truncated, infos = envs.step(np.zeros((4, 20), np.float32))
-        assert rewards.shape == (4,) and infos["reward_terms"].shape == (4, 9)
+        assert rewards.shape == (4,) and infos["reward_terms"].shape == (4, len(vgrasp.reward_term_names()))
         assert infos["tip_contact"].shape == (4, 5)
         if t < steps:
             assert "final_obs" not in infos and not (terminated | truncated).any()

@@ -194,7 +194,7 @@ class GraspVectorEnv(VectorEnv):
     step, ``obs`` has its new episode's first observation and ``infos["final_obs"]`` (masked by
     ``infos["_final_obs"]``) its last one; ``infos["final_info"]`` (masked by
     ``infos["_final_info"]``) has the ended episodes' summaries. ``infos`` also has per-env
-    arrays ``reward_terms`` (``num_envs × 9``, in ``vgrasp.reward_term_names()`` order),
+    arrays ``reward_terms`` (``num_envs × 10``, in ``vgrasp.reward_term_names()`` order),
     ``tip_contact`` and ``tip_near`` (``num_envs × 5``) and ``penetration``. Environment ``i`` of
     ``reset(seed=s)`` is seeded from ``(s, i)``. Each step copies the observations once, out of
     the pool's buffer into a new array.
