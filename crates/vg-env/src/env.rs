@@ -1271,11 +1271,10 @@ impl GraspEnv {
             .map(|i| (m.angvel[i] - r.angvel[k][i]).norm())
             .sum();
         let tip_error_sum: f64 = (0..5).map(|i| (m.tips[i] - r.tips[k][i]).norm()).sum();
-        // the step η is read at: the first of the reference phase with all five tips touching
-        let first_grasp = !blew_up
-            && self.release.is_none()
-            && self.eta.all_tips_step().is_none()
-            && contact.iter().all(|&c| c);
+        // all five tips in physical contact (never after a blow-up: `contact` is all false then);
+        // the first such step of the reference phase is the one η is read at
+        let all_touch = contact.iter().all(|&c| c);
+        let first_grasp = all_touch && self.release.is_none() && self.eta.all_tips_step().is_none();
         let terms = self.cfg.reward.reward(&RewardInputs {
             phase,
             rot_error_sum,
@@ -1292,8 +1291,7 @@ impl GraspEnv {
         // Sim and η are the reference phase's; the hold phase only adds its reward
         if self.release.is_none() {
             self.sim_angles.push(m.angles);
-            let all = contact.iter().all(|&c| c);
-            self.eta.record(self.t - 1, m.centroid_dist(), all);
+            self.eta.record(self.t - 1, m.centroid_dist(), all_touch);
             for (first, &c) in self.tip_first.iter_mut().zip(&contact) {
                 if c && first.is_none() {
                     *first = Some(self.t - 1);

@@ -77,7 +77,7 @@ impl JointLimits {
         if smooth == 0.0 || n < 3 {
             return self.clamp(motion);
         }
-        let mut out = self.clamp(motion);
+        let mut out = motion.clone();
         let mut y = vec![0.0; n];
         for j in 0..NUM_JOINTS {
             for (t, f) in motion.frames.iter().enumerate() {

@@ -808,21 +808,18 @@ fn reconstruct<'py>(
         end: time_arg("end", end.as_ref())?,
         fps_out,
     };
-    let cfg = match &config {
+    let mut cfg = match &config {
         Some(p) => {
             ReconstructConfig::read(p).map_err(|e| value_error("config", format!("{e:#}")))?
         }
         None => ReconstructConfig::default(),
     }
     .with_cmaes_overrides(windows, window_frames, budget, seed);
-    let mut cfg = cfg;
     if let Some(w) = smooth {
-        if !(w.is_finite() && w >= 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "smooth: {w}; expected a finite number >= 0 (0 binds to Table 1 alone)"
-            )));
-        }
         cfg.final_stage.smooth = w;
+        cfg.final_stage
+            .validate()
+            .map_err(|e| value_error("smooth", format!("{e:#}")))?;
     }
     let input =
         vg_recon::read_input(&path, &opts).map_err(|e| value_error("path", format!("{e:#}")))?;

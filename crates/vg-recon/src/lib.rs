@@ -117,6 +117,18 @@ pub struct FinalConfig {
     pub smooth: f64,
 }
 
+impl FinalConfig {
+    /// Checks `smooth`.
+    pub fn validate(&self) -> Result<()> {
+        let smooth = self.smooth;
+        anyhow::ensure!(
+            smooth.is_finite() && smooth >= 0.0,
+            "final.smooth: must be a finite number >= 0, got {smooth}"
+        );
+        Ok(())
+    }
+}
+
 impl Default for FinalConfig {
     fn default() -> Self {
         FinalConfig { smooth: 3.0 }
@@ -167,12 +179,7 @@ impl ReconstructConfig {
         self.cmaes
             .validate()
             .map_err(|e| anyhow::anyhow!("cmaes: {e}"))?;
-        let smooth = self.final_stage.smooth;
-        anyhow::ensure!(
-            smooth.is_finite() && smooth >= 0.0,
-            "final.smooth: must be a finite number >= 0, got {smooth}"
-        );
-        Ok(())
+        self.final_stage.validate()
     }
 }
 

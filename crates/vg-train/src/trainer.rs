@@ -341,35 +341,24 @@ impl Trainer {
         let (s, _) = evaluate(&case, &driver, "target", false)?;
         let wanted = t.hold.is_some() || t.eta_vs_baseline.is_some();
         let objects = t.validation_objects();
-        let ours: Option<Vec<Validation>> = if wanted {
-            Some(
-                objects
-                    .iter()
-                    .map(|&kind| validate(&EvalCase { kind, ..case }, &driver))
-                    .collect::<Result<_>>()?,
-            )
+        // the validation episodes of every validation object, on `env` driven by `driver`
+        let per_object = |env: &vg_env::EnvConfig, driver: &Driver<'_>| {
+            objects
+                .iter()
+                .map(|&kind| validate(&EvalCase { env, kind, ..case }, driver))
+                .collect::<Result<Vec<Validation>>>()
+        };
+        let ours = if wanted {
+            Some(per_object(case.env, &driver)?)
         } else {
             None
         };
-        let base: Option<Vec<Validation>> = match t.eta_vs_baseline {
+        let base = match t.eta_vs_baseline {
             None => None,
             Some(_) => Some(match self.baseline_validation.get() {
                 Some(v) => v.clone(),
                 None => {
-                    let env = crate::baseline_env(case.env);
-                    let v = objects
-                        .iter()
-                        .map(|&kind| {
-                            validate(
-                                &EvalCase {
-                                    env: &env,
-                                    kind,
-                                    ..case
-                                },
-                                &Driver::Zero,
-                            )
-                        })
-                        .collect::<Result<Vec<_>>>()?;
+                    let v = per_object(&crate::baseline_env(case.env), &Driver::Zero)?;
                     self.baseline_validation.get_or_init(|| v).clone()
                 }
             }),
